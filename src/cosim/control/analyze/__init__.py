@@ -23,7 +23,7 @@ which is eq. 4-9 of the paper evaluated for the discrete controller (for the nom
   ``--noise-budget`` of the command limit and whose loop stays stable over ``--inertia-range``.
 """
 
-from cosim.control.analyze.command import format_report, register_cli, run_analysis
+from cosim.cli.analyze import format_report, register_cli, run_analysis
 from cosim.control.analyze.figures import analysis_figures, magnitude_figure
 from cosim.control.analyze.loops import DiscreteLoop, discrete_loop, zoh_plant
 from cosim.control.analyze.robustness import PLANT_SCALES, compliance_stability, inertia_stability_range

@@ -13,7 +13,7 @@ Modules: :mod:`.source` (TOML and line numbers), :mod:`.fmus` (``[fmu.*]``), :mo
 :mod:`.template` and :mod:`.command` (``cosim plant``).
 """
 
-from cosim.plants.plantfile.command import register_cli
+from cosim.cli.plant import register_cli
 from cosim.plants.plantfile.description import (INPUT_ORDER, NOMINAL_KEYS, OUTPUT_ORDER, REQUIRED_SIGNALS, SIGNALS,
                                                 Connection, FmuUnit, PlantDescription, Route)
 from cosim.plants.plantfile.loader import load_plant_file

@@ -17,7 +17,7 @@ from cosim.studies.check.cases import (
                                        discover_cases,
                                        load_case,
 )
-from cosim.studies.check.command import DEFAULT_OUT, EXIT_FAILED, add_arguments, handler, main, register_cli
+from cosim.cli.check import DEFAULT_OUT, EXIT_FAILED, add_arguments, handler, main, register_cli
 from cosim.studies.check.golden import BandResult, band_limits, compare_with_band
 from cosim.studies.check.limits import (
                                        LIMIT_ROUNDING_UM,

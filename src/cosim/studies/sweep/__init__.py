@@ -7,7 +7,7 @@ parameter or constant plant input, a controller parameter, a nominal-model value
 ``scenario``.
 """
 
-from cosim.studies.sweep.command import register_cli, sweep
+from cosim.cli.sweep import register_cli, sweep
 from cosim.studies.sweep.points import (
                                         Distribution,
                                         apply_point,

@@ -30,8 +30,8 @@ CONFIG_KEYS = {
 }
 
 #: Modules that add their own subcommand through ``register_cli(subparsers)``.
-SUBCOMMAND_MODULES = ("cosim.fmi.build", "cosim.control.analyze.command", "cosim.studies.paper", "cosim.studies.check.command", "cosim.plants.plantfile",
-                      "cosim.studies.sweep.command", "cosim.identify.command", "cosim.studies.circular_test")
+SUBCOMMAND_MODULES = ("cosim.fmi.build", "cosim.cli.analyze", "cosim.studies.paper", "cosim.cli.check", "cosim.cli.plant",
+                      "cosim.cli.sweep", "cosim.cli.identify", "cosim.studies.circular_test")
 
 
 def parse_value(text: str) -> Any:

@@ -1,0 +1,5 @@
+"""``python -m cosim.cli``: the ``cosim`` command."""
+
+from cosim.cli.main import console_main
+
+console_main()
