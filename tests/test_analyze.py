@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from cosim.cli import analyze as analyze_cli
 from cosim.control import analyze
 from cosim.control.controller import Measurement, Reference, make_controller
 from cosim.control.nominal import NominalPlant
@@ -104,7 +105,7 @@ def test_tau_criteria():
 
 def test_cli_writes_plots_and_table(tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    analyze.register_cli(parser.add_subparsers())
+    analyze_cli.register_cli(parser.add_subparsers())
     args = parser.parse_args(["analyze", "--controller", "ccc", "--out", str(tmp_path), "--param", "bandwidth_rad_s=25",
                               "--param", "J_x=5e-4"])
     assert args.func(args) == 0
@@ -119,7 +120,7 @@ def test_cli_writes_plots_and_table(tmp_path, capsys):
 def test_cli_rejects_bad_options():
     from cosim.errors import ConfigError
     parser = argparse.ArgumentParser()
-    analyze.register_cli(parser.add_subparsers())
+    analyze_cli.register_cli(parser.add_subparsers())
     for argv in (["analyze", "--step", "0"], ["analyze", "--param", "tau_s"], ["analyze", "--param", "tau_s=-1"],
                  ["analyze", "--inertia-range", "2", "3"]):
         args = parser.parse_args(argv)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.control import analyze
-from cosim.cli import analyze as analyze_command
+from cosim.control.analyze import analysis as analyze_command
 
 
 def _capture_figures(monkeypatch) -> dict:

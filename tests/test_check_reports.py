@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.studies.check import main
+from cosim.cli.check import main
 from cosim.studies.check.cases import Limit
 from cosim.studies.check.limits import LimitResult
 from cosim.studies.check.plots import LimitLine, display_message, plot_worst_window

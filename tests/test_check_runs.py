@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.studies.check import CaseResult, load_case, main, read_timeseries, run_case
+from cosim.cli.check import main
+from cosim.studies.check import CaseResult, load_case, read_timeseries, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 CI = ROOT / "ci"

@@ -14,7 +14,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim.errors import ConfigError, CosimError
-from cosim.fmi.build import build_fmu, default_fmus_dir, register_cli, source_files, source_hash
+from cosim.cli.build_fmu import register_cli
+from cosim.fmi.build import build_fmu, default_fmus_dir, source_files, source_hash
 from test_fmu_support import FMU_PATH, MODEL_DIR, REPO, Plant
 
 FRAMEWORK_DIR = REPO / "fmus" / "framework"

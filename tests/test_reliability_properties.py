@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim.metrics import statistics as metrics
-from cosim.cli import CONFIG_KEYS, load_config
+from cosim.config import CONFIG_KEYS, load_config
 from cosim.errors import ConfigError
 from cosim.trajectories import from_spec
 

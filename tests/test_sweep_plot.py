@@ -93,7 +93,7 @@ def test_a_line_sweep_over_feed_has_units_and_marks_the_failed_point(tmp_path, m
 
 def test_the_sweep_command_names_what_every_point_shares():
     from cosim.master.runner import RunConfig
-    from cosim.cli.sweep import describe_base
+    from cosim.studies.sweep import describe_base
 
     base = RunConfig(controller="ccc", scenario="dc_disturbance", params={"nonlinear": False})
     text = describe_base(base, ["J_scale"])

@@ -1,7 +1,8 @@
-"""The ``cosim`` command line: the parser and entry point (:mod:`.main`) and one module per subcommand."""
+"""The ``cosim`` command line: the parser and entry point (:mod:`.main`) and one module per subcommand.
 
-from cosim.cli.main import (CONFIG_KEYS, build_parser, choose_plant, config_fields, console_main, load_config, main,
-                            parse_assignments, parse_value, read_toml)
+Each subcommand module parses its options, calls the library and prints; nothing below this package imports it.
+"""
 
-__all__ = ["CONFIG_KEYS", "build_parser", "choose_plant", "config_fields", "console_main", "load_config", "main",
-           "parse_assignments", "parse_value", "read_toml"]
+from cosim.cli.main import build_parser, console_main, main
+
+__all__ = ["build_parser", "console_main", "main"]

@@ -1,5 +1,6 @@
 """``cosim identify``: a plant's nominal model, friction, first resonance and encoder, measured by experiments.
 
 ``experiments`` runs them through the master, ``estimators`` turns the records into numbers with
-uncertainties, ``report`` writes ``identified.toml``/``identified.json`` and the plots, ``command`` is the CLI.
+uncertainties, ``report`` writes ``identified.toml``/``identified.json`` and the plots, ``procedure`` runs the whole
+identification; the command is :mod:`cosim.cli.identify`.
 """

@@ -169,7 +169,7 @@ def load_identified(path: str | Path) -> NominalPlant:
     ConfigError
         Missing file, bad TOML, a table other than ``[nominal]``/``[mechanics]``, or bad values.
     """
-    from cosim.cli import read_toml
+    from cosim.config import read_toml
 
     path = Path(path)
     data = read_toml(path, "identified file")

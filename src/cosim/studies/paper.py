@@ -7,7 +7,6 @@ paper's two controllers) and ``2dof`` (ours) on the canonical circle, first on t
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import csv
 import dataclasses
@@ -17,7 +16,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from cosim.errors import CosimError
-from cosim.plants.bundled_files import bundled_fmu
 from cosim.results.progress import Progress
 
 #: Table 1 of the paper: average errors on a circle [mm] (tracking, contour).
@@ -241,30 +239,3 @@ def update_readme(readme: Path, out: Path, results: dict[PaperRun, dict[str, Any
                         README_END])
     head, rest = text.split(README_START, 1)
     readme.write_text(head + block + rest.split(README_END, 1)[1])
-
-
-def register_cli(subparsers) -> None:
-    p = subparsers.add_parser("paper", help="regenerate the paper's Table 1 and Figs. 4-9, with 2dof beside them",
-                              description=__doc__)
-    p.add_argument("--fmu", type=Path, help="plant FMU (default: the bundled xytable.fmu)")
-    p.add_argument("--out", type=Path, default=Path("paper-results"), help="output folder (default %(default)s)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--readme", type=Path, help="also write the table and a figure into this README")
-    p.set_defaults(func=_cmd_paper)
-
-
-def _cmd_paper(args: argparse.Namespace) -> int:
-    from cosim.fmi import FmuArchive
-
-    if args.fmu is None:
-        args.fmu = bundled_fmu()
-    FmuArchive(args.fmu).close()  # report a bad FMU once, before starting the workers
-    results = paper(args.fmu, args.out, args.jobs, figures=not args.no_figures)
-    if args.readme is not None:
-        update_readme(args.readme, args.out, results)
-    failed = [s for s, r in results.items() if r.get("status") != "completed"]
-    for spec in failed:
-        print(f"cosim: error: {spec.folder} failed: {results[spec].get('error')}")
-    print(f"wrote {args.out / 'table1.csv'}, {args.out / 'table1.md'} and the figures")
-    return 1 if failed else 0

@@ -23,7 +23,7 @@ which is eq. 4-9 of the paper evaluated for the discrete controller (for the nom
   ``--noise-budget`` of the command limit and whose loop stays stable over ``--inertia-range``.
 """
 
-from cosim.cli.analyze import format_report, register_cli, run_analysis
+from cosim.control.analyze.analysis import format_report, run_analysis
 from cosim.control.analyze.figures import analysis_figures, magnitude_figure
 from cosim.control.analyze.loops import DiscreteLoop, discrete_loop, zoh_plant
 from cosim.control.analyze.robustness import PLANT_SCALES, compliance_stability, inertia_stability_range
@@ -36,7 +36,7 @@ from cosim.control.analyze.two_mass import (
                                             zoh_two_mass_plant,
 )
 
-__all__ = ["format_report", "register_cli", "run_analysis", "analysis_figures", "magnitude_figure", "DiscreteLoop",
+__all__ = ["format_report", "run_analysis", "analysis_figures", "magnitude_figure", "DiscreteLoop",
            "discrete_loop", "zoh_plant", "PLANT_SCALES", "compliance_stability", "inertia_stability_range",
            "TauCandidate", "evaluate_tau", "observer_q_filter", "tau_study", "TWO_MASS_DEFAULTS", "TwoMassAxis",
            "screws_from_mechanics", "screws_from_params", "zoh_two_mass_plant"]

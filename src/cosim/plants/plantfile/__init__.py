@@ -10,14 +10,13 @@ as ``FILE:LINE: [table] key: what is wrong``.
 Modules: :mod:`.source` (TOML and line numbers), :mod:`.fmus` (``[fmu.*]``), :mod:`.variables`
 (variables, units, gains), :mod:`.routes` (``[signals]``, ``[model_parameters]``), :mod:`.connections`,
 :mod:`.nominal`, :mod:`.loader` (all of it in order), :mod:`.description` (the result),
-:mod:`.template` and :mod:`.command` (``cosim plant``).
+and :mod:`.template`; the command is :mod:`cosim.cli.plant`.
 """
 
-from cosim.cli.plant import register_cli
 from cosim.plants.plantfile.description import (INPUT_ORDER, NOMINAL_KEYS, OUTPUT_ORDER, REQUIRED_SIGNALS, SIGNALS,
                                                 Connection, FmuUnit, PlantDescription, Route)
 from cosim.plants.plantfile.loader import load_plant_file
 from cosim.plants.plantfile.template import template_text
 
 __all__ = ["Connection", "FmuUnit", "INPUT_ORDER", "NOMINAL_KEYS", "OUTPUT_ORDER", "PlantDescription",
-           "REQUIRED_SIGNALS", "Route", "SIGNALS", "load_plant_file", "register_cli", "template_text"]
+           "REQUIRED_SIGNALS", "Route", "SIGNALS", "load_plant_file", "template_text"]

@@ -17,7 +17,6 @@ from cosim.studies.check.cases import (
                                        discover_cases,
                                        load_case,
 )
-from cosim.cli.check import DEFAULT_OUT, EXIT_FAILED, add_arguments, handler, main, register_cli
 from cosim.studies.check.golden import BandResult, band_limits, compare_with_band
 from cosim.studies.check.limits import (
                                        LIMIT_ROUNDING_UM,
@@ -38,7 +37,7 @@ from cosim.studies.check.worst import METRIC_SIGNALS, WorstPoint, metric_signal,
 
 __all__ = [
     "CHECK_KEYS", "GOLDEN_KEYS", "RUN_KEYS", "TOLERANCE_KEYS", "Case", "Golden", "Limit", "SignalBand", "discover_cases",
-    "load_case", "DEFAULT_OUT", "EXIT_FAILED", "add_arguments", "handler", "main", "register_cli", "BandResult",
+    "load_case", "BandResult",
     "band_limits", "compare_with_band", "LIMIT_ROUNDING_UM", "MARGIN_FRACTION", "MARGIN_MAX_UM", "MARGIN_MIN_UM",
     "LimitResult", "check_limits", "rewrite_limits", "suggested_limit", "suggested_limits_toml", "format_table",
     "junit_xml", "markdown_summary", "CaseResult", "default_jobs", "run_case", "run_cases", "decimate",

@@ -10,7 +10,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim.cli import CONFIG_KEYS, config_fields, read_toml
+from cosim.config import CONFIG_KEYS, config_fields, read_toml
 from cosim.errors import ConfigError
 
 #: Keys of a case file that describe the run, and the RunConfig field each sets (as ``cosim run --config``).

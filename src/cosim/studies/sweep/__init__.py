@@ -7,7 +7,7 @@ parameter or constant plant input, a controller parameter, a nominal-model value
 ``scenario``.
 """
 
-from cosim.cli.sweep import register_cli, sweep
+from cosim.studies.sweep.study import describe_base, sweep
 from cosim.studies.sweep.points import (
                                         Distribution,
                                         apply_point,
@@ -19,5 +19,5 @@ from cosim.studies.sweep.points import (
 from cosim.studies.sweep.pool import METRICS, run_points
 from cosim.studies.sweep.table import plot_sweep, write_table
 
-__all__ = ["register_cli", "sweep", "Distribution", "apply_point", "grid_points", "monte_carlo_points", "parse_axis",
+__all__ = ["describe_base", "sweep", "Distribution", "apply_point", "grid_points", "monte_carlo_points", "parse_axis",
            "parse_distribution", "METRICS", "run_points", "plot_sweep", "write_table"]

@@ -44,7 +44,7 @@ def check_point_count(count: int, max_points: int | None, what: str) -> None:
 
 def parse_axis(text: str, max_points: int | None = None) -> tuple[str, list[Any]]:
     """``NAME=v1,v2,...`` or ``NAME=start:stop:count`` (evenly spaced, both ends included)."""
-    from cosim.cli import parse_value
+    from cosim.config import parse_value
 
     name, sep, values = text.partition("=")
     if not sep or not values.strip():
