@@ -9,7 +9,7 @@ import numpy as np
 
 from cosim.control.controller import Controller, Measurement, Reference
 from cosim.errors import FmuDiscard
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 from cosim.trajectories.base import ReferenceSamples, Trajectory
 
 

@@ -10,8 +10,9 @@ import pytest
 from scipy.linalg import expm
 
 from cosim.cli import analyze as analyze_cli
-from cosim.control import analyze
-from cosim.control.controller import Measurement, Reference, make_controller
+from cosim import analysis as analyze
+from cosim.control.controller import Measurement, Reference
+from cosim.controllers.loading import make_controller
 from cosim.control.nominal import NominalPlant
 
 from linear_plant import LinearAxis

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cosim.control import analyze
-from cosim.control.controller import Measurement, Reference, make_controller
+from cosim import analysis as analyze
+from cosim.control.controller import Measurement, Reference
+from cosim.controllers.loading import make_controller
 from cosim.control.nominal import NominalPlant
 
 from linear_plant import LinearAxis, TwoMassAxis

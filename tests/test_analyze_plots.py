@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.control import analyze
-from cosim.control.analyze import analysis as analyze_command
+from cosim import analysis as analyze
+from cosim.analysis import analysis as analyze_command
 
 
 def _capture_figures(monkeypatch) -> dict:

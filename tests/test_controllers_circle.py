@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.control.controller import make_controller
+from cosim.controllers.loading import make_controller
 from cosim.control.nominal import NominalPlant
 
 from linear_plant import CircleReference, run_circle

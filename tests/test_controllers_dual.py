@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.control.controller import Measurement, Reference, make_controller
+from cosim.control.controller import Measurement, Reference
+from cosim.controllers.loading import make_controller
 from cosim.controllers._blocks import DobAxis, friction_feedforward
 from cosim.errors import ConfigError
 from cosim.control.mechanics import PlantMechanics

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cosim.control.controller import Measurement, Reference, make_controller
+from cosim.control.controller import Measurement, Reference
+from cosim.controllers.loading import make_controller
 from cosim.controllers import PRESETS, circular_contour_error
 from cosim.controllers._blocks import _dob_step_any_order, _dob_step_order4
 from cosim.errors import ConfigError

@@ -17,7 +17,7 @@ import pytest
 
 from cosim import native
 from cosim.controllers.compiled import compiled_form
-from cosim.control.controller import make_controller
+from cosim.controllers.loading import make_controller
 from cosim.control.nominal import NominalPlant
 from cosim.master.runner import RunConfig, run
 

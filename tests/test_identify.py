@@ -15,7 +15,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import ConfigError
-from cosim.identify.report import load_identified
+from cosim.control.identified import load_identified
 from cosim.master.runner import RunConfig, run
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.control.controller import make_controller
+from cosim.controllers.loading import make_controller
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.algorithm import Master, Observer
 from cosim.control.nominal import NominalPlant

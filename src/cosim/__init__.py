@@ -1,3 +1,5 @@
 """cosim: fixed-step FMI 2.0 co-simulation of multi-axis servo controllers."""
 
-__version__ = "0.1.0"
+from cosim.version import __version__
+
+__all__ = ["__version__"]

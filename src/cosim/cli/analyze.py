@@ -1,4 +1,4 @@
-"""``cosim analyze``: the sampled loop of the implemented controller (:mod:`cosim.control.analyze`)."""
+"""``cosim analyze``: the sampled loop of the implemented controller (:mod:`cosim.analysis`)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cosim.control.analyze.analysis import _parse_params, format_report, run_analysis
+from cosim.analysis.analysis import _parse_params, format_report, run_analysis
 from cosim.errors import ConfigError
 
 
@@ -17,7 +17,8 @@ def _handler(args: argparse.Namespace) -> int:
     stiffness = tuple(float(v) for v in args.stiffness_range)
     nominal, resolution = None, args.encoder_resolution
     if args.identified is not None:
-        from cosim.identify.report import identified_encoder_resolution, load_identified
+        from cosim.control.identified import load_identified
+        from cosim.identify.report import identified_encoder_resolution
 
         nominal = load_identified(args.identified)
         if resolution is None:

@@ -12,7 +12,7 @@ import logging
 import sys
 from typing import Sequence
 
-from cosim import __version__
+from cosim.version import __version__
 from cosim.cli.info import _add_info_parser
 from cosim.cli.run import _add_run_parser
 from cosim.errors import EXIT_CODES, CosimError

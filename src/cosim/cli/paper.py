@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cosim.plants.bundled_files import bundled_fmu
+from cosim.bundled_files import bundled_fmu
 from cosim.studies.paper import __doc__ as PAPER_DOC, paper, update_readme
 
 

@@ -9,14 +9,11 @@ followed by the values of the controller's named internal signals (recorded in t
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 from abc import ABC, abstractmethod
-from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from cosim.values import not_a_regular_file
-from cosim.errors import ConfigError, ControllerError, CosimError
+from cosim.errors import ConfigError
 from cosim.control.nominal import NominalPlant
 
 
@@ -118,105 +115,3 @@ class Controller(ABC):
     def parameters(self) -> dict[str, Any]:
         """Every gain and filter parameter, for ``summary.json``."""
         return {}
-
-
-def load_controller_class(spec: str) -> type[Controller]:
-    """Find a controller class from a preset name (``p``, ``ccc``, ...) or a ``path/to/file.py``.
-
-    A file must define exactly one :class:`Controller` subclass, or name it ``CONTROLLER``.
-    """
-    from cosim.controllers import PRESETS
-
-    if spec in PRESETS:
-        return PRESETS[spec]
-    path = Path(spec)
-    if path.suffix != ".py":
-        names = ", ".join(sorted(PRESETS))
-        raise ConfigError(f"unknown controller {spec!r}: use one of {names}, 'none', or a path to a .py file")
-    problem = not_a_regular_file(path)
-    if problem:
-        raise ConfigError(f"controller file {spec} {problem}")
-    if not path.is_file():
-        raise ConfigError(f"controller file {spec} does not exist")
-    module_spec = importlib.util.spec_from_file_location(f"cosim_user_controller_{path.stem}", path)
-    module = importlib.util.module_from_spec(module_spec)
-    try:
-        module_spec.loader.exec_module(module)
-    except SystemExit as exc:  # a controller failure, not cosim's own exit
-        raise ControllerError(f"controller file {spec} called sys.exit({exc.code!r}) while it was imported; a "
-                              "controller file must only define its class") from exc
-    except RecursionError as exc:
-        raise ConfigError(f"controller file {spec} failed to import: it recursed too deeply") from exc
-    except Exception as exc:  # a user's file: report, don't crash
-        raise ConfigError(f"controller file {spec} failed to import: {type(exc).__name__}: {exc}") from exc
-    chosen = getattr(module, "CONTROLLER", None)
-    if chosen is None:
-        found = [v for v in vars(module).values()
-                 if isinstance(v, type) and issubclass(v, Controller) and v is not Controller
-                 and v.__module__ == module.__name__]
-        if len(found) != 1:
-            raise ConfigError(f"controller file {spec} defines {len(found)} Controller subclasses; "
-                              "define exactly one, or set CONTROLLER = YourClass")
-        chosen = found[0]
-    if not (isinstance(chosen, type) and issubclass(chosen, Controller)):
-        raise ConfigError(f"CONTROLLER in {spec} is not a subclass of cosim.controller.Controller")
-    return chosen
-
-
-def make_controller(spec: str, sample_time_s: float, nominal: NominalPlant,
-                    params: Mapping[str, Any] | None = None) -> Controller:
-    """Build a controller from a preset name or file with keyword parameters ``params``."""
-    cls = load_controller_class(spec)
-    try:
-        controller = cls(sample_time_s, nominal, **dict(params or {}))
-    except CosimError:
-        raise
-    except TypeError as exc:
-        raise ConfigError(f"controller {spec!r}: {exc}") from exc
-    except (ValueError, ArithmeticError) as exc:  # a parameter value the design cannot use
-        raise ConfigError(f"controller {spec!r} cannot be designed for a sample time of {sample_time_s:g} s with "
-                          f"these parameters ({_listed(params)}): {type(exc).__name__}: {exc}; choose values in "
-                          "the range the controller documents") from exc
-    except (Exception, SystemExit) as exc:  # the controller's own code
-        raise ControllerError(f"controller {spec!r} failed in __init__: {_failure(exc)}") from exc
-    check_signal_names(controller, spec)
-    return controller
-
-
-def controller_parameters(controller: Controller, spec: str) -> dict[str, Any]:
-    """``controller.parameters()``, its failure a :class:`ControllerError`."""
-    try:
-        values = controller.parameters()
-    except CosimError:
-        raise
-    except (Exception, SystemExit) as exc:
-        raise ControllerError(f"controller {spec!r} failed in parameters(): {_failure(exc)}") from exc
-    if not isinstance(values, Mapping):
-        raise ControllerError(f"controller {spec!r}: parameters() must return a dict of name: value, got "
-                              f"{type(values).__name__}")
-    return dict(values)
-
-
-def check_signal_names(controller: Controller, spec: str) -> None:
-    """Refuse ``signal_names`` that are not a tuple or list of non-empty, printable strings (:class:`ConfigError`)."""
-    names = controller.signal_names
-    if isinstance(names, (str, bytes)) or not isinstance(names, (tuple, list)):
-        raise ConfigError(f"controller {spec!r}: signal_names must be a tuple of names, e.g. ({names!r},), not "
-                          f"{type(names).__name__} {names!r}")
-    for name in names:
-        if not isinstance(name, str) or not name.strip():
-            raise ConfigError(f"controller {spec!r}: every entry of signal_names must be a non-empty string, got "
-                              f"{name!r}")
-        if not name.isprintable():
-            raise ConfigError(f"controller {spec!r}: signal name {name!r} holds a line break or control character; "
-                              "use letters, digits and _")
-
-
-def _listed(params: Mapping[str, Any] | None) -> str:
-    return ", ".join(f"{k}={v!r}" for k, v in (params or {}).items()) or "the defaults"
-
-
-def _failure(exc: BaseException) -> str:
-    if isinstance(exc, SystemExit):
-        return f"it called sys.exit({exc.code!r})"
-    return f"{type(exc).__name__}: {exc}"

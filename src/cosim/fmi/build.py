@@ -47,7 +47,7 @@ def default_fmus_dir() -> Path:
     ConfigError
         If it is missing.
     """
-    from cosim.plants.bundled_files import fmus_dir
+    from cosim.bundled_files import fmus_dir
 
     return fmus_dir()
 
@@ -55,7 +55,7 @@ def default_fmus_dir() -> Path:
 def default_out_path(model_dir: Path, suffix: str = "") -> Path:
     """``MODEL_DIR<suffix>.fmu`` beside ``model_dir``; for the sources inside an installed package, in the current
     folder."""
-    from cosim.plants.bundled_files import is_installed_copy
+    from cosim.bundled_files import is_installed_copy
 
     model_dir = Path(model_dir)
     if is_installed_copy(model_dir.parent):

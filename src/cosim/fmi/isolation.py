@@ -2,7 +2,7 @@
 
 Running an FMU runs its native code inside the master's process: a segmentation fault there ends
 the master, and a ``fmi2DoStep`` that never returns stops it for good. :class:`IsolatedPlant` is
-the :class:`~cosim.plants.plant.Plant` that runs an :class:`~cosim.fmi.FmuSlave` in a child process
+the :class:`~cosim.plant.Plant` that runs an :class:`~cosim.fmi.FmuSlave` in a child process
 instead (``cosim run --isolate``): a crash of the child becomes :class:`~cosim.errors.FmuCrash`, a
 run that outlives its ``timeout_s`` becomes :class:`~cosim.errors.RunTimeout`, each naming the
 call, the time and the step, and the master keeps the rows computed before.
@@ -42,7 +42,7 @@ import numpy as np
 from cosim import errors
 from cosim.errors import ConfigError, CosimError, FmuCrash, RunTimeout, SimulationError
 from cosim.fmi import FmuArchive, FmuSlave
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 
 log = logging.getLogger("cosim.fmi.isolation")
 

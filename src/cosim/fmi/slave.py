@@ -19,7 +19,7 @@ from cosim.fmi.fmi2 import Fmi2Instance
 from cosim.fmi.fmi3 import Fmi3Instance
 from cosim.fmi.instance import FmiInstance
 from cosim.fmi.variables import Variable
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 
 log = logging.getLogger("cosim.fmu")
 

@@ -20,7 +20,7 @@ from cosim.control.controller import Controller, Measurement, Reference
 from cosim.control.nominal import NominalAxis, NominalPlant
 from cosim.errors import ConfigError
 from cosim.master.algorithm import Master, Observer, RunOutcome
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 from cosim.trajectories.base import ReferenceSamples, Trajectory
 
 

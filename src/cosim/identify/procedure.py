@@ -10,14 +10,14 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
-from cosim import __version__
+from cosim.version import __version__
 from cosim.control.nominal import NominalPlant
 from cosim.errors import ConfigError
 from cosim.identify.estimators import AxisIdentification, identify_axis
 from cosim.identify.experiments import AxisRecord, ExperimentSettings, run_axis_experiment
 from cosim.identify import report
 from cosim.master.algorithm import SignalMap
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 from cosim.results.progress import Progress
 
 OUTPUT_FILES = ("identified.toml", "identified.json", "experiments.npz", "bode.png", "friction.png",

@@ -22,9 +22,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from cosim.control.controller import Controller, Measurement, Reference
+from cosim.results.observer import Observer, RunOutcome
 from cosim.errors import ConfigError, ControllerError, CosimError, NonFiniteOutput, OutputError, SimulationError
 from cosim.master.manipulators import Manipulator, ValueChange
-from cosim.plants.plant import LoopLayout, Plant
+from cosim.plant import LoopLayout, Plant
 from cosim.trajectories.base import Trajectory
 
 
@@ -46,45 +47,6 @@ class SignalMap:
     commands: tuple[str, str] = ("u_x", "u_y")
     measurements: tuple[str, str] = ("x", "y")
     motor_angles: tuple[str, str] = ("theta_x", "theta_y")
-
-
-@dataclasses.dataclass
-class RunOutcome:
-    """What a run reached.
-
-    Attributes
-    ----------
-    steps : int
-        Communication steps completed.
-    last_time_s : float
-        Time of the last recorded row [s].
-    error : CosimError or None
-        Why the run stopped early (``None`` when it completed).
-    wall_time_s : float
-        Wall-clock time of the stepping loop [s].
-    """
-
-    steps: int
-    last_time_s: float
-    error: CosimError | None
-    wall_time_s: float
-
-    @property
-    def completed(self) -> bool:
-        return self.error is None
-
-
-class Observer:
-    """Base class of observers: they see the column names, then every filled chunk, then the end."""
-
-    def start(self, columns: Sequence[str], total_steps: int) -> None:
-        """Called once before the first step."""
-
-    def chunk(self, rows: np.ndarray) -> None:
-        """A block of recorded rows (a view: copy what you keep)."""
-
-    def finish(self, outcome: RunOutcome) -> None:
-        """Called once at the end, also after a failure."""
 
 
 def steps_in(duration_s: float, step_s: float, what: str = "stop time") -> int:

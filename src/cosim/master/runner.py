@@ -15,14 +15,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosim import __version__
-from cosim.control.controller import controller_parameters, make_controller
+from cosim.version import __version__
+from cosim.controllers.loading import controller_parameters, make_controller
 from cosim.errors import ConfigError, CosimError, FmuCrash, OutputError
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
 from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
 from cosim.control.nominal import NominalPlant
-from cosim.plants.bundled_files import bundled_fmu
+from cosim.bundled_files import bundled_fmu
 from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, NpyRecorder, ProgressBar,
                                      ToolPointErrorObserver)
 from cosim.results.files import write_json_atomic
@@ -492,7 +492,7 @@ def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | No
     """The controller's model: ``--identified``, else the plant file's ``[nominal]``, else the canonical one;
     then the ``--nominal`` overrides."""
     if config.identified is not None:
-        from cosim.identify.report import load_identified
+        from cosim.control.identified import load_identified
 
         base = load_identified(config.identified)
     else:

@@ -25,7 +25,7 @@ import numpy as np
 
 from cosim.errors import VariableError
 from cosim.fmi import FmuSlave
-from cosim.plants.plant import Plant
+from cosim.plant import Plant
 
 
 class MappedPlant(Plant):

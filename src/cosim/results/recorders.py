@@ -14,7 +14,7 @@ import numpy as np
 
 from cosim import native
 from cosim.errors import OutputError
-from cosim.master.algorithm import Observer, RunOutcome
+from cosim.results.observer import Observer, RunOutcome
 from cosim.results.csv_format import format_rows, header_line
 from cosim.results.progress import Progress
 from cosim.trajectories.base import Trajectory

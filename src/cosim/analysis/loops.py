@@ -15,7 +15,7 @@ from cosim.errors import ConfigError
 #: J and B scale factors of the plotted plant family.
 PLANT_SCALES = (0.8, 1.0, 1.2, 1.5)
 _NOMINAL_KEYS = {"J_x", "J_y", "B_x", "B_y", "K_x", "K_y", "lead_m_per_rad", "lead_mm_per_rev", "u_max"}
-from cosim.control.analyze.two_mass import TwoMassAxis, zoh_two_mass_plant
+from cosim.analysis.two_mass import TwoMassAxis, zoh_two_mass_plant
 
 
 @dataclasses.dataclass(frozen=True)

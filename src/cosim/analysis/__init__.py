@@ -23,12 +23,12 @@ which is eq. 4-9 of the paper evaluated for the discrete controller (for the nom
   ``--noise-budget`` of the command limit and whose loop stays stable over ``--inertia-range``.
 """
 
-from cosim.control.analyze.analysis import format_report, run_analysis
-from cosim.control.analyze.figures import analysis_figures, magnitude_figure
-from cosim.control.analyze.loops import DiscreteLoop, discrete_loop, zoh_plant
-from cosim.control.analyze.robustness import PLANT_SCALES, compliance_stability, inertia_stability_range
-from cosim.control.analyze.tau import TauCandidate, evaluate_tau, observer_q_filter, tau_study
-from cosim.control.analyze.two_mass import (
+from cosim.analysis.analysis import format_report, run_analysis
+from cosim.analysis.figures import analysis_figures, magnitude_figure
+from cosim.analysis.loops import DiscreteLoop, discrete_loop, zoh_plant
+from cosim.analysis.robustness import PLANT_SCALES, compliance_stability, inertia_stability_range
+from cosim.analysis.tau import TauCandidate, evaluate_tau, observer_q_filter, tau_study
+from cosim.analysis.two_mass import (
                                             TWO_MASS_DEFAULTS,
                                             TwoMassAxis,
                                             screws_from_mechanics,

@@ -17,11 +17,11 @@ from cosim.results.progress import Progress
 #: J and B scale factors of the plotted plant family.
 PLANT_SCALES = (0.8, 1.0, 1.2, 1.5)
 _NOMINAL_KEYS = {"J_x", "J_y", "B_x", "B_y", "K_x", "K_y", "lead_m_per_rad", "lead_mm_per_rev", "u_max"}
-from cosim.control.analyze.figures import analysis_figures
-from cosim.control.analyze.loops import discrete_loop
-from cosim.control.analyze.robustness import compliance_stability, contiguous_range, inertia_stability_range
-from cosim.control.analyze.tau import tau_study
-from cosim.control.analyze.two_mass import TWO_MASS_KEYS, TwoMassAxis, screws_from_mechanics, screws_from_params
+from cosim.analysis.figures import analysis_figures
+from cosim.analysis.loops import discrete_loop
+from cosim.analysis.robustness import compliance_stability, contiguous_range, inertia_stability_range
+from cosim.analysis.tau import tau_study
+from cosim.analysis.two_mass import TWO_MASS_KEYS, TwoMassAxis, screws_from_mechanics, screws_from_params
 
 _NOMINAL_KEYS = {"J_x", "J_y", "B_x", "B_y", "K_x", "K_y", "lead_m_per_rad", "lead_mm_per_rev", "u_max"}
 
@@ -63,7 +63,7 @@ def run_analysis(controller_spec: str, sample_time_s: float, encoder_resolution_
     keys ``table_mass_x``, ``screw_stiffness_x``, ``screw_damping_x`` and the same for y, else
     :data:`TWO_MASS_DEFAULTS`), and a suggested tau must keep it stable over ``stiffness_range``.
     """
-    from cosim.control.controller import make_controller
+    from cosim.controllers.loading import make_controller
 
     if not (sample_time_s > 0 and math.isfinite(sample_time_s)):
         raise ConfigError(f"--step must be a positive number of seconds, got {sample_time_s!r}")
@@ -92,7 +92,7 @@ def _analysis(controller: Any, controller_spec: str, nominal: NominalPlant, ctrl
               inertia_range: tuple[float, float], stiffness_range: tuple[float, float], bar: Progress
               ) -> dict[str, Any]:
     """The body of :func:`run_analysis` with validated inputs; ``bar`` advances per axis, tau and plot set."""
-    from cosim.control.controller import make_controller
+    from cosim.controllers.loading import make_controller
 
     omega = np.geomspace(0.1, math.pi / sample_time_s, 600)
     ratios = np.geomspace(0.1, 10.0, 81)

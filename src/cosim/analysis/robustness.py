@@ -13,8 +13,8 @@ from cosim.control.nominal import NominalAxis, NominalPlant
 #: J and B scale factors of the plotted plant family.
 PLANT_SCALES = (0.8, 1.0, 1.2, 1.5)
 _NOMINAL_KEYS = {"J_x", "J_y", "B_x", "B_y", "K_x", "K_y", "lead_m_per_rad", "lead_mm_per_rev", "u_max"}
-from cosim.control.analyze.loops import discrete_loop
-from cosim.control.analyze.two_mass import TwoMassAxis
+from cosim.analysis.loops import discrete_loop
+from cosim.analysis.two_mass import TwoMassAxis
 
 #: J and B scale factors of the plotted plant family.
 PLANT_SCALES = (0.8, 1.0, 1.2, 1.5)

@@ -14,7 +14,7 @@ from cosim.errors import ConfigError
 #: File name of the bundled plant FMU.
 BUNDLED_FMU_NAME = "xytable.fmu"
 
-_PACKAGE_DIR = Path(__file__).resolve().parents[1]
+_PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 def fmus_dir() -> Path:
