@@ -13,12 +13,26 @@ from cosim.errors import ConfigError, ControllerError, CosimError
 from cosim.values import not_a_regular_file
 
 
-def load_controller_class(spec: str) -> type[Controller]:
-    """Find a controller class from a preset name (``p``, ``ccc``, ...) or a ``path/to/file.py``.
+def controller_label(spec: str | type[Controller]) -> str:
+    """How a controller spec is named in messages and ``summary.json``: the spec, or a class's qualified name."""
+    if isinstance(spec, type):
+        return f"{spec.__module__}.{spec.__qualname__}"
+    return str(spec)
+
+
+def load_controller_class(spec: str | type[Controller]) -> type[Controller]:
+    """Find a controller class from a preset name (``p``, ``ccc``, ...), a ``path/to/file.py``, or take the
+    :class:`Controller` subclass given.
 
     A file must define exactly one :class:`Controller` subclass, or name it ``CONTROLLER``.
     """
     from cosim.controllers import PRESETS
+
+    if isinstance(spec, type):
+        if not issubclass(spec, Controller) or spec is Controller:
+            raise ConfigError(f"controller {controller_label(spec)} is not a subclass of cosim.Controller; derive "
+                              "it from cosim.Controller and implement update() and reset()")
+        return spec
 
     if spec in PRESETS:
         return PRESETS[spec]
@@ -56,10 +70,11 @@ def load_controller_class(spec: str) -> type[Controller]:
     return chosen
 
 
-def make_controller(spec: str, sample_time_s: float, nominal: NominalPlant,
+def make_controller(spec: str | type[Controller], sample_time_s: float, nominal: NominalPlant,
                     params: Mapping[str, Any] | None = None) -> Controller:
-    """Build a controller from a preset name or file with keyword parameters ``params``."""
+    """Build a controller from a preset name, a file or a class, with keyword parameters ``params``."""
     cls = load_controller_class(spec)
+    spec = controller_label(spec)
     try:
         controller = cls(sample_time_s, nominal, **dict(params or {}))
     except CosimError:

@@ -102,9 +102,9 @@ def cycles(graph: dict[str, dict[str, list[str]]]) -> list[list[str]]:
 
 
 def test_the_graph_sees_imports_at_every_depth():
-    # a function-level import of the runner (a deferred import is still a dependency)
-    assert "cosim.master" in import_graph()["cosim.cli"]
-    assert any(line.startswith("cosim.cli.run:") for line in import_graph()["cosim.cli"]["cosim.master"])
+    # cosim.api.simulate imports the runner only inside its functions: a deferred import is still a dependency
+    where = import_graph()["cosim.api"]["cosim.master"]
+    assert where and all(line.startswith(("cosim.api.simulate:", "cosim.api.studies:")) for line in where)
 
 
 def test_cycle_search_finds_a_planted_cycle():

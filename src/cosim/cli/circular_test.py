@@ -7,9 +7,8 @@ import math
 from pathlib import Path
 
 from cosim.errors import ConfigError
-from cosim.master.runner import RunConfig
-from cosim.studies.circular_test import (DEFAULT_ACCEL_M_S2, DEFAULT_FEED_M_S, DEFAULT_RADIUS_M, DEFAULT_RUN_IN_DEG,
-                                         CircularTest, format_table, run_circular_test)
+from cosim.api.studies import circular_test
+from cosim.studies.circular_test import DEFAULT_ACCEL_M_S2, DEFAULT_FEED_M_S, DEFAULT_RADIUS_M, DEFAULT_RUN_IN_DEG
 
 
 def register_cli(subparsers) -> None:
@@ -60,29 +59,23 @@ def _cmd_circular_test(args: argparse.Namespace) -> int:
         centre = ()
     if len(centre) != 2 or not all(math.isfinite(c) for c in centre):
         raise ConfigError(f"--centre-mm expects X,Y in mm, got {args.centre_mm!r}")
-    run_config = RunConfig(
-        **({"fmu": args.fmu} if args.fmu is not None else {}), plant=args.plant, controller=args.controller,
-        scenario=args.scenario,
-        step_s=args.step_s, controller_sample_time_s=args.controller_sample_time_s,
-        params=parse_assignments(args.param, "--param"),
+    result = circular_test(
+        fmu=args.fmu, plant=args.plant, controller=args.controller, scenario=args.scenario, step_s=args.step_s,
+        controller_sample_time_s=args.controller_sample_time_s, params=parse_assignments(args.param, "--param"),
         controller_params=parse_assignments(args.controller_param, "--controller-param"),
         nominal=parse_assignments(args.nominal, "--nominal"), plot=not args.no_plot, isolate=args.isolate,
-        timeout_s=args.timeout_s)
-    test = CircularTest(
-        run=run_config, out=args.out, radius_m=args.radius_mm * 1e-3, centre_m=centre,
+        timeout_s=args.timeout_s, out=args.out, radius_m=args.radius_mm * 1e-3, centre_m=centre,
         feed_m_s=args.feed_mm_s * 1e-3, accel_m_s2=args.accel, jerk_m_s3=_jerk(args.jerk),
-        start_angle_deg=args.start_angle_deg,
-        run_in_deg=args.run_in_deg, revolutions=args.revolutions,
+        start_angle_deg=args.start_angle_deg, run_in_deg=args.run_in_deg, revolutions=args.revolutions,
         directions=tuple(d.strip().lower() for d in args.directions.split(",") if d.strip()),
         cyclic_period_m=None if args.cyclic_period_mm is None else args.cyclic_period_mm * 1e-3,
-        polar_scale_um=args.polar_scale_um)
-    report = run_circular_test(test)
-    print(format_table(report.result))
-    if report.exit_code != 0:
-        print(f"cosim: error: {report.result.get('error')}; the runs so far are in {report.out}")
+        polar_scale_um=args.polar_scale_um, progress=True)
+    print(result.table())
+    if result.exit_code != 0:
+        print(f"cosim: error: {result.error}; the runs so far are in {result.out}")
     else:
-        print(f"-> {report.out / 'circular_test.json'}")
-    return report.exit_code
+        print(f"-> {result.out / 'circular_test.json'}")
+    return result.exit_code
 
 
 def _jerk(text: str | None) -> float | str | None:

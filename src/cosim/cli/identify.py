@@ -7,25 +7,19 @@ from pathlib import Path
 from typing import Any
 
 from cosim.errors import ConfigError
-from cosim.identify.experiments import ExperimentSettings
-from cosim.identify.procedure import fmu_source, format_summary, identify, plant_file_source
 
 
 def _handler(args: argparse.Namespace) -> int:
+    from cosim.api.identify import identify
     from cosim.config import parse_assignments
 
     if (args.fmu is None) == (args.plant is None):
         raise ConfigError("give either --fmu FMU or --plant PLANT.toml")
-    params = parse_assignments(args.param, "--param")
-    nominal = parse_assignments(args.nominal, "--nominal")
-    axes = tuple(a.strip() for a in args.axes.split(",") if a.strip())
-    settings = ExperimentSettings(travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
-                                  loop_bandwidth_Hz=args.loop_bandwidth)
-    opener = fmu_source(args.fmu, params, nominal) if args.fmu is not None else plant_file_source(
-        args.plant, params, nominal)
-    with opener as source:
-        rep = identify(source, args.out, axes, settings, plot=not args.no_plot)
-    print(format_summary(rep), end="")
+    identified = identify(fmu=args.fmu, plant=args.plant, params=parse_assignments(args.param, "--param"),
+                          nominal=parse_assignments(args.nominal, "--nominal"), axes=args.axes,
+                          travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
+                          loop_bandwidth_Hz=args.loop_bandwidth, out=args.out, plot=not args.no_plot)
+    print(identified.table(), end="")
     return 0
 
 

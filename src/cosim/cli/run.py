@@ -57,7 +57,7 @@ def _add_run_parser(sub) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.master.runner import RunConfig, run
+    from cosim.api.simulate import simulate
 
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
     for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s",
@@ -74,10 +74,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_plot:
         fields["plot"] = False
     choose_plant(fields, args.fmu, args.plant)
-    config = RunConfig(**fields)
-    report = run(config)
-    s, outcome = report.summary, report.outcome
-    print(f"{outcome.steps} steps of {config.step_s:g} s in {outcome.wall_time_s:.2f} s -> {report.out}")
+    fields.setdefault("out", Path("results"))
+    if "timeseries_format" in fields:
+        fields["timeseries"] = fields.pop("timeseries_format")
+    result = simulate(**fields, progress=True)
+    s = result.summary
+    print(f"{s['steps']} steps of {s['step_size_s']:g} s in {s['wall_time_s']:.2f} s -> {result.out}")
     if _finite(s.get("contour_error_mean_mm")):
         print(f"tracking error mean {s['tracking_error_mean_mm'] * 1e3:.3f} um, max "
               f"{s['tracking_error_max_mm'] * 1e3:.3f} um; contour error mean "
@@ -85,18 +87,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if _finite(s.get("contour_error_true_mean_mm")):
             print(f"tool point (x_true, y_true): contour error mean {s['contour_error_true_mean_mm'] * 1e3:.3f} um, "
                   f"max {s['contour_error_true_max_mm'] * 1e3:.3f} um")
-    elif config.closed_loop and outcome.error is None:
+    elif s.get("controller") is not None and result.ok:
         print("no sample fell in the error window (the motion after the dwell): no error statistics")
-    if outcome.error is not None:
-        print(f"cosim: error: {outcome.error}", file=sys.stderr)
-        if report.kept_previous:
-            kept = f"no step was recorded; {report.out} holds the previous result, untouched"
-        elif report.summary.get("rows_written"):
-            kept = f"the results up to t = {outcome.last_time_s:.9g} s are in {report.out}"
+    if not result.ok:
+        print(f"cosim: error: {result.error}", file=sys.stderr)
+        if result.kept_previous:
+            kept = f"no step was recorded; {result.out} holds the previous result, untouched"
+        elif s.get("rows_written"):
+            kept = f"the results up to t = {s['last_time_s']:.9g} s are in {result.out}"
         else:
-            kept = f"no step was recorded; {report.out / 'summary.json'} says why"
+            kept = f"no step was recorded; {result.out / 'summary.json'} says why"
         print(f"cosim: {kept}", file=sys.stderr)
-    return report.exit_code
+    return result.exit_code
 
 
 def _finite(value: Any) -> bool:

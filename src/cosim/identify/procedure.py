@@ -104,22 +104,24 @@ def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any
 
 @dataclasses.dataclass
 class IdentifyReport:
-    """What :func:`identify` measured and where it wrote it."""
+    """What :func:`identify` measured and where it wrote it (``out`` is ``None`` when it wrote nothing)."""
 
     plant: NominalPlant
     results: dict[str, AxisIdentification]
     records: dict[str, AxisRecord]
-    out: Path
+    out: Path | None
     wall_time_s: float
+    #: The text of ``identified.toml``.
+    toml: str = ""
 
     @property
     def simulated_s(self) -> float:
         return sum(r.simulated_s for r in self.records.values())
 
 
-def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
+def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x", "y"),
              settings: ExperimentSettings = ExperimentSettings(), plot: bool = True) -> IdentifyReport:
-    """Run the experiments of every axis in ``axes``, estimate, and write ``out``.
+    """Run the experiments of every axis in ``axes``, estimate, and write ``out`` (``None``: write nothing).
 
     Raises
     ------
@@ -131,10 +133,11 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
     for a in axes:
         if a not in ("x", "y"):
             raise ConfigError(f"--axes: unknown axis {a!r}; use x, y or x,y")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in OUTPUT_FILES:  # no stale result of an earlier identification next to this one
-        (out / name).unlink(missing_ok=True)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        for name in OUTPUT_FILES:  # no stale result of an earlier identification next to this one
+            (out / name).unlink(missing_ok=True)
     started = time.perf_counter()
     records: dict[str, AxisRecord] = {}
     results: dict[str, AxisIdentification] = {}
@@ -156,6 +159,9 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
               f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",
               "Paste into a plant file, or pass as `cosim run --identified FILE` / `cosim analyze --identified FILE`.",
               "Uncertainties are one standard deviation of the fits; identified.json has every number."]
+    toml = report.toml_text(plant, source.kind, results, header)
+    if out is None:
+        return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
     np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
                                                   for k, v in r.data.items()})
     wall = time.perf_counter() - started
@@ -167,7 +173,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
         "simulated_s": sum(r.simulated_s for r in records.values()),
         "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
     }
-    report.write_text_atomic(out / "identified.toml", report.toml_text(plant, source.kind, results, header))
+    report.write_text_atomic(out / "identified.toml", toml)
     from cosim.results.files import write_json_atomic
 
     write_json_atomic(out / "identified.json", data)
@@ -176,7 +182,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
         report.plot_bode(out / "bode.png", results)
         report.plot_friction(out / "friction.png", results)
         report.plot_timeseries(out / "timeseries.png", records)
-    return IdentifyReport(plant, results, records, out, time.perf_counter() - started)
+    return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
 
 
 def format_summary(rep: IdentifyReport) -> str:

@@ -103,6 +103,33 @@ def _number(value: float) -> str:
     return f"{value:.6g}" if math.isfinite(value) else "nan"
 
 
+def nominal_estimates(results: dict[str, AxisIdentification], kind: str) -> dict[str, Estimate]:
+    """The measured values of the ``[nominal]`` table by key (``J_x``, ``B_x``; ``mass_x``, ``damping_x`` for a
+    linear ``kind``), with their uncertainties."""
+    names = ("J", "B") if kind == "rotary" else ("mass", "damping")
+    estimates: dict[str, Estimate] = {}
+    for axis, r in results.items():
+        estimates.update({f"{names[0]}_{axis}": r.dynamics.J, f"{names[1]}_{axis}": r.B})
+    return estimates
+
+
+def mechanics_estimates(results: dict[str, AxisIdentification]) -> dict[str, Estimate | None]:
+    """The measured values of the ``[mechanics]`` table by key (``coulomb_friction_x_N``, ...), with their
+    uncertainties (``None``: not resolved)."""
+    estimates: dict[str, Estimate | None] = {}
+    for name, r in results.items():
+        fr, dyn = r.friction, r.dynamics
+        estimates.update({
+            table_key("coulomb_friction", name): fr.coulomb, table_key("static_friction", name): fr.static,
+            table_key("stribeck_velocity", name): fr.stribeck_velocity,
+            table_key("presliding_travel", name): r.presliding,
+            table_key("moving_mass", name): dyn.moving_mass, table_key("screw_stiffness", name): dyn.screw_stiffness,
+            table_key("screw_damping", name): dyn.screw_damping,
+            table_key("resonance_frequency", name): dyn.resonance_frequency,
+            table_key("resonance_damping", name): dyn.resonance_damping})
+    return estimates
+
+
 def toml_text(plant: NominalPlant, kind: str, results: dict[str, AxisIdentification], header: list[str]) -> str:
     """``identified.toml``: ``[nominal]`` and ``[mechanics]`` with each measured value's uncertainty as a comment."""
     lines = [f"# {h}" for h in header] + ["", "[nominal]", f'kind = "{kind}"']
@@ -128,17 +155,7 @@ def toml_text(plant: NominalPlant, kind: str, results: dict[str, AxisIdentificat
         lines.append(entry("lead_m_per_rad", plant.x.lead_m_per_rad, "given"))
     lines.append(entry("u_max", plant.x.u_max, "given"))
     lines += ["", "[mechanics]   # forces at the table; a key left out was not measured (unknown)"]
-    uncertainty = {}
-    for name, r in results.items():
-        fr, dyn = r.friction, r.dynamics
-        uncertainty.update({
-            table_key("coulomb_friction", name): fr.coulomb, table_key("static_friction", name): fr.static,
-            table_key("stribeck_velocity", name): fr.stribeck_velocity,
-            table_key("presliding_travel", name): r.presliding,
-            table_key("moving_mass", name): dyn.moving_mass, table_key("screw_stiffness", name): dyn.screw_stiffness,
-            table_key("screw_damping", name): dyn.screw_damping,
-            table_key("resonance_frequency", name): dyn.resonance_frequency,
-            table_key("resonance_damping", name): dyn.resonance_damping})
+    uncertainty = mechanics_estimates(results)
     for key, value in plant.mechanics.to_table().items():
         note = pm(uncertainty.get(key)) if key in uncertainty else ""
         if key.startswith("viscous_friction"):

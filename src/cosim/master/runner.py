@@ -16,15 +16,15 @@ from pathlib import Path
 from typing import Any
 
 from cosim.version import __version__
-from cosim.controllers.loading import controller_parameters, make_controller
+from cosim.controllers.loading import controller_label, controller_parameters, make_controller
 from cosim.errors import ConfigError, CosimError, FmuCrash, OutputError
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
 from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.bundled_files import bundled_fmu
-from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, NpyRecorder, ProgressBar,
-                                     ToolPointErrorObserver)
+from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, MemoryRecorder, NpyRecorder,
+                                     ProgressBar, ToolPointErrorObserver)
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 from cosim.master import native_exit
@@ -50,10 +50,11 @@ class RunConfig:
     plant : Path or None
         A plant description file (:mod:`cosim.plants.plantfile`); it replaces ``fmu`` and names the
         FMUs, the signal map and the controller's nominal model.
-    controller : str
-        Preset name, path to a ``.py`` file, or ``"none"`` for open loop.
-    trajectory : str
-        Trajectory spec (see :func:`cosim.trajectories.from_spec`).
+    controller : str or type
+        Preset name, path to a ``.py`` file, ``"none"`` for open loop, or a
+        :class:`~cosim.control.controller.Controller` subclass.
+    trajectory : str or Trajectory
+        Trajectory spec (see :func:`cosim.trajectories.from_spec`) or a trajectory object.
     scenario : str
         ``nominal``, ``dc_disturbance`` or ``model_error``.
     step_s : float
@@ -75,8 +76,9 @@ class RunConfig:
         Controller sample time [s], a multiple of ``step_s``; ``None``: ``step_s``.
     input_csv : Path or None
         Open-loop inputs in the FMI Cross-Check layout.
-    out : Path
-        Result directory.
+    out : Path or None
+        Result directory; ``None``: nothing is written, the time series is kept in memory
+        (:attr:`RunReport.timeseries`).
     plot : bool
         Write the PNG plots.
     progress : bool
@@ -95,8 +97,8 @@ class RunConfig:
 
     fmu: Path = dataclasses.field(default_factory=bundled_fmu)
     plant: Path | None = None
-    controller: str = DEFAULT_CONTROLLER
-    trajectory: str = "circle"
+    controller: Any = DEFAULT_CONTROLLER
+    trajectory: Any = "circle"
     scenario: str = "nominal"
     step_s: float = 1e-3
     stop_time_s: float | None = None
@@ -106,7 +108,7 @@ class RunConfig:
     identified: Path | None = None
     controller_sample_time_s: float | None = None
     input_csv: Path | None = None
-    out: Path = Path("results")
+    out: Path | None = Path("results")
     plot: bool = True
     progress: bool = True
     timeseries_format: str = "csv"
@@ -116,7 +118,7 @@ class RunConfig:
 
     @property
     def closed_loop(self) -> bool:
-        return self.controller.lower() != "none"
+        return not (isinstance(self.controller, str) and self.controller.lower() == "none")
 
 
 @dataclasses.dataclass
@@ -129,6 +131,8 @@ class RunReport:
     out: Path
     #: The run failed before it recorded a row: ``out`` holds the previous result, untouched.
     kept_previous: bool = False
+    #: Column name -> recorded values, for a run with ``out=None`` (else in the result directory).
+    timeseries: dict[str, Any] | None = None
 
     @property
     def exit_code(self) -> int:
@@ -215,6 +219,8 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
         raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
                           "own process")
     scenario = get_scenario(config.scenario).without(config.params)
+    if config.out is None:
+        return _run_in_memory(config, scenario, cache)
     with ResultFolder(config.out) as folder:
         staged = dataclasses.replace(config, out=folder.staging)
         try:
@@ -238,6 +244,16 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
             folder.commit()
     report.config, report.out = config, Path(config.out)
     return report
+
+
+def _run_in_memory(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport:
+    """A run that writes nothing: its time series stays in :attr:`RunReport.timeseries`."""
+    try:
+        if config.plant is not None:
+            return _run_plant_file(config, scenario)
+        return _run_fmu(config, scenario, cache)
+    finally:
+        _LIVE.clear()
 
 
 #: The run in progress in this process (what a salvage after a native ``exit()`` needs).
@@ -415,10 +431,13 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
              signals, initial_inputs, stop, extra_summary=None) -> RunReport:
     """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs)."""
     _check_steps(config, steps_in(stop, config.step_s))
-    out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
-    recorder = {"csv": CsvRecorder, "npy": NpyRecorder, "none": CountingRecorder}[config.timeseries_format](
-        out / f"timeseries.{config.timeseries_format}")
+    out = None if config.out is None else Path(config.out)
+    if out is None:
+        recorder = MemoryRecorder()
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        recorder = {"csv": CsvRecorder, "npy": NpyRecorder, "none": CountingRecorder}[config.timeseries_format](
+            out / f"timeseries.{config.timeseries_format}")
     observers = [recorder]
     errors = ErrorObserver(trajectory) if trajectory is not None else None
     tool_point = ToolPointErrorObserver(trajectory) if trajectory is not None else None
@@ -430,7 +449,8 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
                     manipulators=manipulators, observers=observers, signals=signals,
                     initial_inputs=initial_inputs)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    controller_values = controller_parameters(controller, config.controller) if controller is not None else None
+    controller_values = (controller_parameters(controller, controller_label(config.controller))
+                         if controller is not None else None)
     _LIVE.update(recorder=recorder, master=master)
     with _bounded_wall_time(config.timeout_s if config.isolate else None):
         outcome = master.run(parameters)
@@ -443,6 +463,8 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     summary.update(extra_summary or {})
     if getattr(recorder, "error", None):
         summary.update(complete=False, timeseries_error=recorder.error)
+    if out is None:
+        return RunReport(config, outcome, summary, out, timeseries=recorder.timeseries())
     write_json_atomic(out / "summary.json", summary)
     report = RunReport(config, outcome, summary, out)
     if config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None:
@@ -527,13 +549,13 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "last_time_s": outcome.last_time_s,
         "wall_time_s": outcome.wall_time_s,
         "rows_written": recorder.rows_written,
-        "timeseries": recorder.path.name if config.timeseries_format != "none" else None,
+        "timeseries": recorder.path.name if recorder.path is not None and config.timeseries_format != "none" else None,
         "isolate": config.isolate,
         "loop": master.loop,
         "timeout_s": config.timeout_s,
         "fmu": fmu_description,
         "controller": None if controller is None else {
-            "name": config.controller, "class": type(controller).__name__,
+            "name": controller_label(config.controller), "class": type(controller).__name__,
             "sample_time_s": controller.sample_time_s, "parameters": controller_values,
             "signals": list(controller.signal_names)},
         "nominal_model": nominal.to_dict() if controller is not None else None,
@@ -552,7 +574,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
 def _plot(report: RunReport) -> None:
     from cosim.results import plots
 
-    title = f"{report.config.controller}, {report.config.scenario}"
+    title = f"{controller_label(report.config.controller)}, {report.config.scenario}"
     try:
         plots.plot_run(report.out / "timeseries.csv", report.out, title)
     except CosimError:

@@ -25,6 +25,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def jsonable(value: Any) -> Any:
+    """``value`` as ``summary.json`` holds it: numpy scalars as numbers, NaN and infinities as ``None``, paths as
+    strings."""
+    return _jsonable(value)
+
+
 def _umask() -> int:
     """The process's file-creation mask (read without changing it where /proc tells it)."""
     try:

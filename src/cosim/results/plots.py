@@ -323,20 +323,39 @@ def plot_comparison(runs: Mapping[str, RunSource], out_dir: str | Path, title: s
     list of Path
         The files written: path, tracking error, contour error.
     """
+    out = Path(out_dir)
+    return [_save(figure, out / f"{prefix}{name}.png") for name, figure in run_figures(runs, title, window_s).items()]
+
+
+def run_figures(runs: Mapping[str, RunSource], title: str = "",
+                window_s: tuple[float, float] | None = None) -> dict[str, plt.Figure]:
+    """The figures of :func:`plot_comparison`, not saved: ``path``, ``tracking_error``, ``contour_error``.
+
+    Parameters
+    ----------
+    runs : mapping
+        Legend label -> run (``timeseries.csv``, its directory, or a mapping of arrays).
+    title : str
+        Figure title.
+    window_s : tuple of float, optional
+        Evaluation window [s], shaded in the error plots.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        Open figures (close them with ``matplotlib.pyplot.close`` when done).
+    """
     if not runs:
         raise ConfigError("plot_comparison needs at least one run")
     data = {name: read_timeseries(src) for name, src in runs.items()}
-    out = Path(out_dir)
     sep = " - " if title else ""
-    return [
-        _save(_path_figure(data, f"{title}{sep}path against reference", window_s), out / f"{prefix}path.png"),
-        _save(_error_figure(data, "tracking_error", "tracking error (eq. 18)",
-                            f"{title}{sep}tracking error", window_s),
-              out / f"{prefix}tracking_error.png"),
-        _save(_error_figure(data, "contour_error", "contour error (exact)",
-                            f"{title}{sep}contour error", window_s),
-              out / f"{prefix}contour_error.png"),
-    ]
+    return {
+        "path": _path_figure(data, f"{title}{sep}path against reference", window_s),
+        "tracking_error": _error_figure(data, "tracking_error", "tracking error (eq. 18)",
+                                        f"{title}{sep}tracking error", window_s),
+        "contour_error": _error_figure(data, "contour_error", "contour error (exact)",
+                                       f"{title}{sep}contour error", window_s),
+    }
 
 
 def plot_run(timeseries: RunSource, out_dir: str | Path, title: str = "", prefix: str = "",

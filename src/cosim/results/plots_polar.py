@@ -42,14 +42,24 @@ def plot_polar(traces: Sequence[CircleTrace], nominal: Circle, file: str | Path,
                figures: dict | None = None, scale_um: float | None = None) -> float:
     """Draw the CW and CCW radial deviations of ``traces`` overlaid and write ``file`` (PNG).
 
+    Returns the µm per division used (see :func:`polar_figure` for the parameters).
+    """
+    fig, scale = polar_figure(traces, nominal, title, figures, scale_um)
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
+    return scale
+
+
+def polar_figure(traces: Sequence[CircleTrace], nominal: Circle, title: str = "", figures: dict | None = None,
+                 scale_um: float | None = None) -> tuple[plt.Figure, float]:
+    """The polar plot of the CW and CCW radial deviations of ``traces``, overlaid.
+
     Parameters
     ----------
     traces : sequence of CircleTrace
         The evaluated revolutions of each direction [m].
     nominal : Circle
         The programmed circle [m].
-    file : str or Path
-        The PNG written.
     title : str
         First title line.
     figures : dict, optional
@@ -59,6 +69,8 @@ def plot_polar(traces: Sequence[CircleTrace], nominal: Circle, file: str | Path,
 
     Returns
     -------
+    matplotlib.figure.Figure
+        The open figure.
     float
         The µm per division used.
     """
@@ -92,9 +104,7 @@ def plot_polar(traces: Sequence[CircleTrace], nominal: Circle, file: str | Path,
                  fontsize=8, color="darkred")
     if figures:
         fig.text(0.66, 0.80, _figure_text(figures), fontsize=8, family="monospace", va="top")
-    fig.savefig(file, dpi=110)
-    plt.close(fig)
-    return scale
+    return fig, scale
 
 
 def _figure_text(f: dict) -> str:

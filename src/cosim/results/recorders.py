@@ -251,3 +251,29 @@ class ProgressBar(Observer):
     def finish(self, outcome: RunOutcome) -> None:
         if self._bar is not None:
             self._bar.close()
+
+
+class MemoryRecorder(Observer):
+    """Keeps every recorded row in memory (runs that write nothing to disk).
+
+    :meth:`timeseries` gives the same columns and values a :class:`CsvRecorder` writes.
+    """
+
+    def __init__(self) -> None:
+        self.path = None
+        self.rows_written = 0
+        self._columns: list[str] = []
+        self._blocks: list[np.ndarray] = []
+
+    def start(self, columns: Sequence[str], total_steps: int) -> None:
+        self._columns = list(columns)
+
+    def chunk(self, rows: np.ndarray) -> None:
+        self._blocks.append(np.array(rows, dtype=np.float64))  # a copy: the block is refilled
+        self.rows_written += len(rows)
+
+    def timeseries(self) -> dict[str, np.ndarray]:
+        """Column name -> values of every recorded row (empty arrays before the first row)."""
+        rows = (np.concatenate(self._blocks) if self._blocks
+                else np.empty((0, len(self._columns)), dtype=np.float64))
+        return {name: rows[:, k].copy() for k, name in enumerate(self._columns)}

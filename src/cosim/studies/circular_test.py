@@ -45,8 +45,9 @@ class CircularTest:
     run : RunConfig
         Plant, controller, scenario, step, parameters; its ``trajectory``, ``stop_time_s`` and ``out`` are set
         per direction.
-    out : Path
-        The test's folder: ``circular_test.json``, the polar plots, one sub-folder per direction.
+    out : Path or None
+        The test's folder: ``circular_test.json``, the polar plots, one sub-folder per direction; ``None``:
+        nothing is written (the runs are kept in memory).
     radius_m, centre_m : float, tuple of float
         The programmed circle [m].
     feed_m_s : float
@@ -70,7 +71,7 @@ class CircularTest:
     """
 
     run: RunConfig
-    out: Path = Path("results/circular-test")
+    out: Path | None = Path("results/circular-test")
     radius_m: float = DEFAULT_RADIUS_M
     centre_m: tuple[float, float] = (0.0, 0.0)
     feed_m_s: float = DEFAULT_FEED_M_S
@@ -166,11 +167,13 @@ def evaluation_window(test: CircularTest, direction: str) -> EvaluationWindow:
 # -- the test --------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class CircularTestReport:
-    """What :func:`run_circular_test` did: the JSON it wrote and the exit code."""
+    """What :func:`run_circular_test` did: the JSON it wrote, the exit code and the evaluated revolutions."""
 
     result: dict[str, Any]
-    out: Path
+    out: Path | None
     exit_code: int
+    #: View (``tool_point``, ``feedback``) -> the evaluated revolutions of each direction [m].
+    traces: dict[str, list[CircleTrace]] = dataclasses.field(default_factory=dict)
 
 
 def run_circular_test(test: CircularTest) -> CircularTestReport:
@@ -192,9 +195,13 @@ def run_circular_test(test: CircularTest) -> CircularTestReport:
     test.validate()
     windows = {d: evaluation_window(test, d) for d in test.directions}
     result: dict[str, Any] = {"status": "running", "test": test.describe()}
+    traces: dict[str, list[CircleTrace]] = {}
+    if test.out is None:
+        exit_code = _run_and_evaluate(test, None, windows, result, traces)
+        return CircularTestReport(result, None, exit_code, traces)
     with ResultFolder(test.out) as folder:
         try:
-            exit_code = _run_and_evaluate(test, folder.staging, windows, result)
+            exit_code = _run_and_evaluate(test, folder.staging, windows, result, traces)
         except BaseException as exc:
             if any((folder.staging / d).exists() for d in test.directions):  # keep what ran, say what failed
                 result.update(status="failed", error=f"{type(exc).__name__}: {exc}")
@@ -203,17 +210,20 @@ def run_circular_test(test: CircularTest) -> CircularTestReport:
             raise  # nothing ran: the previous result stays
         write_json_atomic(folder.staging / "circular_test.json", result)
         folder.commit()
-    return CircularTestReport(result, Path(test.out), exit_code)
+    return CircularTestReport(result, Path(test.out), exit_code, traces)
 
 
-def _run_and_evaluate(test: CircularTest, staging: Path, windows: dict[str, EvaluationWindow],
-                      result: dict[str, Any]) -> int:
+def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[str, EvaluationWindow],
+                      result: dict[str, Any], traces_by_view: dict[str, list[CircleTrace]]) -> int:
+    """Run each direction, evaluate both views into ``result`` and ``traces_by_view``; write the direction
+    tables and plots into ``staging`` (``None``: write nothing)."""
     reports: dict[str, RunReport] = {}
     result["runs"] = {}
     for direction in test.directions:
         window = windows[direction]
         step = test.run.step_s
-        config = dataclasses.replace(test.run, trajectory=test.trajectory_spec(direction), out=staging / direction,
+        config = dataclasses.replace(test.run, trajectory=test.trajectory_spec(direction),
+                                     out=None if staging is None else staging / direction,
                                      stop_time_s=math.ceil(window.end_s / step - 1e-9) * step + step,
                                      timeseries_format="csv")
         report = run(config)
@@ -228,7 +238,8 @@ def _run_and_evaluate(test: CircularTest, staging: Path, windows: dict[str, Eval
     result["controller"] = first.get("controller")
     result["scenario"] = first.get("scenario")
     result["parameters"] = first.get("parameters")
-    data = {d: _read(staging / d / "timeseries.csv", windows[d]) for d in test.directions}
+    data = {d: _read(staging / d / "timeseries.csv" if staging is not None else reports[d].timeseries, windows[d])
+            for d in test.directions}
     has_tool_point = all("x_true" in columns and "y_true" in columns for columns in data.values())
     cyclic = test.cyclic_period_m if test.cyclic_period_m is not None else _nominal_lead_m(first)
     views = {"tool_point": ("x_true", "y_true") if has_tool_point else ("x", "y"), "feedback": ("x", "y")}
@@ -237,12 +248,15 @@ def _run_and_evaluate(test: CircularTest, staging: Path, windows: dict[str, Eval
         traces = [CircleTrace(data[d]["time"], data[d][xc], data[d][yc], 1 if d == "ccw" else -1, test.feed_m_s)
                   for d in test.directions]
         evaluated[view] = (traces, _view(traces, test.nominal, cyclic))
+        traces_by_view[view] = traces
     result.update(status="completed", exit_code=0,
                   tool_point_source=("x_true, y_true (the plant's tool point)" if has_tool_point else
                                      "x, y: the plant outputs no x_true, y_true, so the tool-point figures are "
                                      "those of the feedback signals"))
     result.update(evaluated["tool_point"][1])
     result["feedback"] = {"source": "x, y (the position feedback, ISO 230-4 Annex E)", **evaluated["feedback"][1]}
+    if staging is None:
+        return 0
     for direction in test.directions:
         _write_direction_csv(staging / direction / "circular.csv", data[direction], test.nominal, has_tool_point)
     if test.run.plot:
@@ -289,10 +303,12 @@ def _nominal_lead_m(summary: dict) -> float | None:
     return 2 * math.pi * float(lead) if isinstance(lead, (int, float)) and lead > 0 and lead != 1.0 else None
 
 
-def _read(path: Path, window: EvaluationWindow) -> dict[str, np.ndarray]:
+def _read(source: Path | dict[str, np.ndarray], window: EvaluationWindow) -> dict[str, np.ndarray]:
+    """The evaluated samples of a run's ``timeseries.csv`` (or its columns in memory)."""
     from cosim.results.plots import read_timeseries
 
-    columns = read_timeseries(path, ("time", "x_ref", "y_ref", "x", "y", "x_true", "y_true"))
+    path = source if isinstance(source, Path) else "the run"
+    columns = read_timeseries(source, ("time", "x_ref", "y_ref", "x", "y", "x_true", "y_true"))
     t = columns["time"]
     inside = (t >= window.start_s - 1e-9) & (t < window.end_s - 1e-9)
     if inside.sum() < 16:
