@@ -15,6 +15,7 @@ needs.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from typing import TYPE_CHECKING, Any
 
 from cosim.version import __version__
@@ -44,6 +45,8 @@ if TYPE_CHECKING:  # what type checkers and documentation tools see
 def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
+        if importlib.util.find_spec(f"cosim.{name}") is not None:  # a subpackage: cosim.errors, cosim.api, ...
+            return importlib.import_module(f"cosim.{name}")
         raise AttributeError(f"module 'cosim' has no attribute {name!r}")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value

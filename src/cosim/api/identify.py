@@ -52,7 +52,7 @@ class Identified:
         The file is what ``cosim run --identified``, ``simulate(identified=...)`` and ``cosim analyze
         --identified`` read.
         """
-        from cosim.identify.report import write_text_atomic
+        from cosim.identification.report import write_text_atomic
 
         path = Path(path)
         if path.is_dir():
@@ -108,10 +108,10 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     cosim.errors.SimulationError
         The plant failed during an experiment.
     """
-    from cosim.identify.experiments import ExperimentSettings
-    from cosim.identify.procedure import fmu_source, format_summary, plant_file_source
-    from cosim.identify.procedure import identify as run_identification
-    from cosim.identify.report import mechanics_estimates, nominal_estimates
+    from cosim.identification.experiments import ExperimentSettings
+    from cosim.identification.procedure import fmu_source, format_summary, plant_file_source
+    from cosim.identification.procedure import identify as run_identification
+    from cosim.identification.report import mechanics_estimates, nominal_estimates
     from cosim.values import parse_toml
 
     if fmu is not None and plant is not None:

@@ -18,7 +18,7 @@ def _handler(args: argparse.Namespace) -> int:
     nominal, resolution = None, args.encoder_resolution
     if args.identified is not None:
         from cosim.control.identified import load_identified
-        from cosim.identify.report import identified_encoder_resolution
+        from cosim.identification.report import identified_encoder_resolution
 
         nominal = load_identified(args.identified)
         if resolution is None:

@@ -17,8 +17,8 @@ import numpy as np
 
 from cosim.control.mechanics import AxisMechanics, PlantMechanics, table_key
 from cosim.control.nominal import NominalAxis, NominalPlant
-from cosim.identify.estimators import AxisIdentification, Estimate
-from cosim.identify.experiments import AxisRecord
+from cosim.identification.estimators import AxisIdentification, Estimate
+from cosim.identification.experiments import AxisRecord
 
 
 def _est(e: Estimate | None) -> dict[str, Any] | None:

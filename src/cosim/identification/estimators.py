@@ -1,4 +1,4 @@
-"""From the records of :mod:`cosim.identify.experiments` to numbers with uncertainties.
+"""From the records of :mod:`cosim.identification.experiments` to numbers with uncertainties.
 
 * Friction: the mean command of each settled jog window is the force that keeps the axis sliding at that
   velocity; ``F(v) = F_0 + sign(v) (F_c + (F_s - F_c) / (1 + (v/v_s)^2)) + b v`` is fitted to the points
@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cosim.identify.experiments import AxisRecord
+from cosim.identification.experiments import AxisRecord
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,9 +13,9 @@ import numpy as np
 from cosim.version import __version__
 from cosim.control.nominal import NominalPlant
 from cosim.errors import ConfigError
-from cosim.identify.estimators import AxisIdentification, identify_axis
-from cosim.identify.experiments import AxisRecord, ExperimentSettings, run_axis_experiment
-from cosim.identify import report
+from cosim.identification.estimators import AxisIdentification, identify_axis
+from cosim.identification.experiments import AxisRecord, ExperimentSettings, run_axis_experiment
+from cosim.identification import report
 from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
 from cosim.results.progress import Progress
