@@ -68,6 +68,8 @@ class Measurement:
 class Controller(ABC):
     """Base class of every controller.
 
+    Subclasses set :attr:`signal_names` and implement :meth:`update` and :meth:`reset`.
+
     Parameters
     ----------
     sample_time_s : float
@@ -75,8 +77,6 @@ class Controller(ABC):
         between samples (zero-order hold).
     nominal : NominalPlant
         The controller's nominal model of the plant (independent of the plant simulated).
-
-    Subclasses set :attr:`signal_names` and implement :meth:`update` and :meth:`reset`.
     """
 
     #: Names of the internal signals returned after the two commands by :meth:`update`.
