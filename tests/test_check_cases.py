@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from cosim.studies.check import (METRIC_SIGNALS, BandResult, CaseResult, Limit, LimitResult, WorstPoint, discover_cases,
-                         junit_xml, load_case, markdown_summary, register_cli, suggested_limit, format_table)
+                         junit_xml, load_case, markdown_summary, suggested_limit, format_table)
+from cosim.cli.check import register_cli
 from cosim.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
