@@ -182,3 +182,106 @@ def test_one_direction_gives_no_hysteresis_squareness_or_mismatch() -> None:
     d = diagnose([trace(1, backlash_x_m=10e-6)], NOMINAL)
     assert math.isnan(d.squareness_um_per_m) and math.isnan(d.servo_mismatch_ms)
     assert d.backlash_x_um == pytest.approx(10.0, rel=0.05)
+
+
+# -- beyond first order, transients, and what cannot be resolved -----------------------------------------
+R_FAST, F_FAST = 0.012, 0.15  # the circle where large lags bend the path far beyond first order
+
+
+def lagged(direction: int, *, gamma: float, lag_x_s: float, lag_y_s: float, gain_x: float, gain_y: float,
+           glitch_m: float = 0.0, backlash_x_m: float = 0.0, noise_m: float = 0.0, seed: int = 0,
+           step_s: float = 1e-3) -> CircleTrace:
+    """Two linear loops of any order on the circle R_FAST at F_FAST: each axis follows with its own gain and lag
+    (their frequency response at F/R), the Y axis out of square by gamma; optionally a decaying glitch after each
+    axis reversal, against the travel (as friction leaves), lost motion of X at its reversals, and white noise
+    on both axes."""
+    w = F_FAST / R_FAST
+    t = np.arange(0.0, 2 * math.pi / w, step_s)
+    a = direction * w * t
+    s_x = gain_x * R_FAST * np.cos(a - direction * w * lag_x_s)
+    s_y = gain_y * R_FAST * np.sin(a - direction * w * lag_y_s)
+    s_x = s_x - backlash_x_m / 2 * np.sign(-direction * np.sin(a - direction * w * lag_x_s))
+    if glitch_m:
+        for axis, sign_of_travel in (("x", -direction * np.sign(np.sin(a))), ("y", direction * np.sign(np.cos(a)))):
+            flips = np.flatnonzero(np.diff(sign_of_travel) != 0) + 1
+            since = np.full(t.size, np.inf)
+            for i in flips:
+                since[i:] = t[i:] - t[i]
+            bump = glitch_m * np.exp(-since / 0.01) * sign_of_travel
+            if axis == "x":
+                s_x = s_x - bump
+            else:
+                s_y = s_y - bump
+    rng = np.random.default_rng(seed)
+    s_x = s_x + noise_m * rng.standard_normal(t.size)
+    s_y = s_y + noise_m * rng.standard_normal(t.size)
+    return CircleTrace(t, s_x + s_y * math.sin(gamma), s_y * math.cos(gamma), direction, F_FAST)
+
+
+LOOPS = {"p": dict(lag_x_s=0.0542, lag_y_s=0.0759, gain_x=0.86, gain_y=0.78),
+         "ccc_dob": dict(lag_x_s=0.040, lag_y_s=0.051, gain_x=0.93, gain_y=0.90)}
+
+
+@pytest.mark.parametrize("loop", sorted(LOOPS))
+def test_squareness_and_servo_mismatch_hold_far_beyond_first_order(loop: str) -> None:
+    """Lags of 0.5-0.95 rad of the circle and gains of 0.78-0.93: the path is an ellipse far from the circle,
+    whose shape a first-order model misreads by 15 % or more. The ellipse fit reads it exactly."""
+    errors = dict(gamma=48.5e-6, **LOOPS[loop])
+    nominal = Circle(0.0, 0.0, R_FAST)
+    d = diagnose([lagged(-1, **errors), lagged(1, **errors)], nominal)
+    assert d.squareness_um_per_m == pytest.approx(48.5, rel=1e-3)
+    assert d.servo_mismatch_ms == pytest.approx((errors["lag_y_s"] - errors["lag_x_s"]) * 1e3, rel=1e-3)
+    gains = errors["gain_x"] - errors["gain_y"]
+    assert d.scaling_mismatch_um_per_m == pytest.approx(gains * 1e6, rel=1e-3)
+    assert abs(d.backlash_x_um) < 0.01 and abs(d.backlash_y_um) < 0.01
+    assert d.not_resolved == {}
+
+
+def test_reversal_transients_leave_squareness_alone() -> None:
+    """A 5 um glitch decaying over 10 ms after every reversal, the mirror way in CW: squareness within 1 %, and
+    its stated uncertainty covers what is left."""
+    errors = dict(gamma=48.5e-6, glitch_m=5e-6, **LOOPS["ccc_dob"])
+    d = diagnose([lagged(-1, **errors), lagged(1, **errors)], Circle(0.0, 0.0, R_FAST))
+    assert d.squareness_um_per_m == pytest.approx(48.5, rel=0.01)
+    assert abs(d.squareness_um_per_m - 48.5) <= 3 * d.uncertainty_um["squareness_um_per_m"] + 1e-3
+
+
+def test_stated_uncertainties_cover_the_scatter_over_noise_seeds() -> None:
+    """White noise of 0.3 um on each axis, 40 seeds: the estimates scatter about the truth within their stated
+    3 sigma, and the stated sigma is the size of the scatter (within a factor of 2.5)."""
+    nominal = Circle(0.0, 0.0, R_FAST)
+    truth = {"squareness_um_per_m": 48.5, "backlash_x_um": 8.0}
+    estimates, sigmas = {k: [] for k in truth}, {k: [] for k in truth}
+    for seed in range(40):
+        errors = dict(gamma=48.5e-6, noise_m=0.3e-6, backlash_x_m=8e-6, **LOOPS["ccc_dob"])
+        traces = [lagged(direction, seed=seed * 2 + (direction > 0), **errors) for direction in (-1, 1)]
+        d = diagnose(traces, nominal).to_dict()
+        for key in truth:
+            estimates[key].append(d[key])
+            sigmas[key].append(d["uncertainty_um"][key])
+    for key, true in truth.items():
+        e, s = np.array(estimates[key]), np.array(sigmas[key])
+        assert np.all(np.isfinite(e)), key
+        assert np.mean(np.abs(e - true) <= 3 * s) >= 0.95, key
+        assert 1 / 2.5 < np.median(s) / np.std(e) < 2.5, key
+
+
+def test_negative_lost_motion_is_not_resolved_but_said_why() -> None:
+    """A path that leads at its X reversals (a step the wrong way) is no backlash: NaN, with the reason."""
+    d = diagnose(both(backlash_x_m=-10e-6, backlash_y_m=4e-6), NOMINAL)
+    assert math.isnan(d.backlash_x_um)
+    assert "not physical" in d.not_resolved["backlash_x_um"]
+    assert d.backlash_y_um == pytest.approx(4.0, rel=1e-3) and "backlash_y_um" not in d.not_resolved
+    assert d.to_dict()["not_resolved"].keys() == {"backlash_x_um"}
+
+
+def test_a_shape_the_model_does_not_hold_leaves_the_figure_unresolved() -> None:
+    """A three-lobed path of 20 um (no error of the ballbar model) over a 0.5 um backlash step: the fit cannot
+    tell the step from the lobes, so the backlash is not resolved rather than a number."""
+    traces = []
+    for tr in both(backlash_x_m=0.5e-6):
+        a = np.arctan2(tr.y_m, tr.x_m)
+        lobes = 1 + 20e-6 / R * np.cos(3 * a) * np.abs(np.sin(2 * a))
+        traces.append(CircleTrace(tr.t_s, tr.x_m * lobes, tr.y_m * lobes, tr.direction, tr.feed_m_s))
+    d = diagnose(traces, NOMINAL)
+    assert "backlash_x_um" in d.not_resolved and math.isnan(d.backlash_x_um)

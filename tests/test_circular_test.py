@@ -11,7 +11,7 @@ import pytest
 from cosim.cli import main
 from cosim.errors import ConfigError
 from cosim.master.runner import RunConfig
-from cosim.studies.circular_test import VIEW_KEYS, CircularTest, run_circular_test
+from cosim.studies.circular_test import VIEW_KEYS, CircularTest, flat_figures, run_circular_test
 
 ROOT = Path(__file__).resolve().parents[1]
 FMU = ROOT / "fmus" / "xytable.fmu"
@@ -145,3 +145,33 @@ def test_a_plant_file_without_a_tool_point_is_evaluated_from_its_feedback(tmp_pa
     result = json.loads((tmp_path / "ct" / "circular_test.json").read_text())
     assert result["tool_point_source"].startswith("x, y: the plant outputs no x_true")
     assert result["circular_deviation_cw_um"] == result["feedback"]["circular_deviation_cw_um"]
+
+
+@pytest.mark.parametrize("controller", ["p", "ccc", "ccc_dob", "2dof"])
+def test_every_preset_reads_the_squareness_within_2_percent_at_speed(tmp_path: Path, controller: str) -> None:
+    """R 12 mm at 150 mm/s, where the P-type loops lag the circle by up to 0.7 rad and a first-order ballbar model
+    read 20 % off: the plant's 48.5 urad reads within 2 %, inside its stated uncertainty. The inertial coupling
+    is off here: through the tilted Y axis it really moves the tool by a few % more at this speed (see
+    docs/circular-test.md)."""
+    r = circular(tmp_path, controller, {"inertial_coupling": False}, radius_m=0.012, feed_m_s=0.15,
+                 accel_m_s2=5.0)
+    assert r["squareness_um_per_m"] == pytest.approx(48.5, rel=0.02)
+    assert abs(r["squareness_um_per_m"] - 48.5) <= 3 * r["uncertainty_um"]["squareness_um_per_m"] + 0.05
+    assert abs(r["feedback"]["squareness_um_per_m"]) < 1.0
+
+
+def test_a_lagging_loop_on_a_plant_without_backlash_reads_none(tmp_path: Path) -> None:
+    """ccc on the linear plant: its time-varying contour gains bend the path in ways no ballbar error has, which a
+    first-order model read as -2.6 / -14 um of backlash. Now no backlash is reported: each is either near 0
+    within its uncertainty or not resolved, with the reason."""
+    r = circular(tmp_path, "ccc", {"nonlinear": False})
+    for axis in ("x", "y"):
+        key = f"backlash_{axis}_um"
+        value = r[key]
+        if key in r["not_resolved"]:
+            assert value is None or math.isnan(value)
+            assert r["not_resolved"][key]
+        else:
+            assert abs(value) <= 3 * r["uncertainty_um"][key]
+    flat = flat_figures(r)
+    assert all(isinstance(flat[k], str) and flat[k].startswith("not resolved") for k in r["not_resolved"])

@@ -211,6 +211,10 @@ class Diagnostics:
         Per direction, the four :class:`ReversalSpike` s.
     residual_rms_um : float
         What the fitted model leaves, RMS over the samples outside the reversal zones.
+    uncertainty_um : dict
+        Standard uncertainty of each diagnostic, in its own unit (the key names it).
+    not_resolved : dict
+        The diagnostics the data cannot support, with the reason; their value is NaN.
     """
 
     squareness_um_per_m: float
@@ -227,6 +231,8 @@ class Diagnostics:
     cyclic_error_y_um: float | None
     spikes: dict
     residual_rms_um: float
+    uncertainty_um: dict = dataclasses.field(default_factory=dict)
+    not_resolved: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -234,71 +240,255 @@ class Diagnostics:
         return out
 
 
-def _design(traces: Sequence[CircleTrace], nominal: Circle, cyclic_period_m: float | None):
-    """The model of the radial deviation, column by column, for all samples of ``traces``.
+#: A diagnostic whose 3-sigma uncertainty exceeds this fraction of its value (and the floor of its unit below)
+#: is not resolved.
+RESOLVED_RELATIVE = 0.5
+RESOLVED_FLOOR = {"squareness_um_per_m": 2.0, "servo_mismatch_ms": 0.1, "scaling_mismatch_um_per_m": 10.0,
+                  "backlash_x_um": 1.0, "backlash_y_um": 1.0}
+#: Harmonics of the traversal frequency fitted beside the fundamental when squareness is read, and the
+#: variants whose spread is the estimate's systematic uncertainty.
+SQUARENESS_HARMONICS = (5, 3, 9)
 
-    Per trace: a mean radius and a centre offset (1, cos, sin). Shared: scale mismatch (cos 2 phi), squareness
-    (R/2 sin 2 phi), servo mismatch (-d F/2 sin 2 phi), backlash steps at the reversals, and optionally the
-    cyclic error of each axis.
-    """
-    columns: list[np.ndarray] = []
-    n_traces = len(traces)
-    phis, devs, rows_of = [], [], []
-    for k, tr in enumerate(traces):
-        phi, r = polar(tr.x_m, tr.y_m, (nominal.centre_x_m, nominal.centre_y_m))
-        phis.append(phi)
-        devs.append(r - nominal.radius_m)
-        rows_of.append(np.full(phi.size, k))
-    phi = np.concatenate(phis)
-    which = np.concatenate(rows_of)
-    d = np.concatenate([np.full(p.size, float(tr.direction)) for p, tr in zip(phis, traces)])
-    feed = np.concatenate([np.full(p.size, tr.feed_m_s) for p, tr in zip(phis, traces)])
-    c1, s1, c2, s2 = np.cos(phi), np.sin(phi), np.cos(2 * phi), np.sin(2 * phi)
-    for k in range(n_traces):
-        mine = (which == k).astype(float)
-        columns += [mine, mine * c1, mine * s1]
-    columns.append(c2 / 2.0 * nominal.radius_m)  # scaling mismatch eps_x - eps_y [-]
-    columns.append(s2 / 2.0 * nominal.radius_m)  # squareness gamma [rad]
-    columns.append(-d * feed / 2.0 * s2)  # servo mismatch tau_y - tau_x [s]
-    columns.append(0.5 * d * np.sign(s1) * c1)  # backlash b_x [m]
-    columns.append(-0.5 * d * np.sign(c1) * s1)  # backlash b_y [m]
+
+@dataclasses.dataclass(frozen=True)
+class _Reversals:
+    """Where each axis of one trace travels which way, from the phase of its fundamental: ``travel_x``,
+    ``travel_y`` (+1 or -1 per sample) and ``use`` (outside every reversal zone)."""
+
+    travel_x: np.ndarray
+    travel_y: np.ndarray
+    use: np.ndarray
+
+
+def _reversals(trace: CircleTrace, omega_rad_s: float, zone_deg: tuple[float, float]) -> _Reversals:
+    """Each axis reverses where its fundamental ``Re(v e^{j w t})`` does, which a lag moves away from the polar
+    angles 0, 90, 180 and 270 deg; the zones span ``zone_deg`` before and after each reversal, along the
+    travel."""
+    v_x, v_y, _ = _fundamentals(trace, omega_rad_s, SQUARENESS_HARMONICS[0])
+    before, after = zone_deg
+    out, use = [], np.ones(trace.t_s.size, dtype=bool)
+    for v in (v_x, v_y):
+        phase = omega_rad_s * trace.t_s + math.atan2(v.imag, v.real)
+        out.append(-np.sign(np.sin(phase)))
+        past = np.degrees(np.mod(phase + math.pi / 2, math.pi) - math.pi / 2)
+        use &= ~((past >= -before) & (past <= after))
+    return _Reversals(out[0], out[1], use)
+
+
+def _algebraic_ellipse(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Centre and shape matrix ``(cx, cy, q11, q12, q22)`` of the conic through the points (the start of the
+    geometric fit)."""
+    mx, my = float(np.mean(x)), float(np.mean(y))
+    u, v = x - mx, y - my
+    design = np.column_stack([u * u, u * v, v * v, u, v])
+    scale = np.sqrt(np.mean(design ** 2, axis=0))
+    coef, *_ = np.linalg.lstsq(design / scale, np.ones_like(u), rcond=None)
+    a, b, c, d, e = coef / scale
+    m = np.array([[a, b / 2], [b / 2, c]])
+    centre = -0.5 * np.linalg.solve(m, [d, e])
+    shape = np.linalg.inv(m / (1 + centre @ m @ centre))
+    return np.array([mx + centre[0], my + centre[1], shape[0, 0], shape[0, 1], shape[1, 1]])
+
+
+def _ellipse_radius(dx: np.ndarray, dy: np.ndarray, q11: float, q12: float, q22: float) -> np.ndarray:
+    """Radius of the ellipse {p : p^T Q^-1 p = 1} along the directions of ``(dx, dy)``."""
+    det = q11 * q22 - q12 * q12
+    r = np.hypot(dx, dy)
+    r = np.where(r > 0, r, 1e-300)
+    ux, uy = dx / r, dy / r
+    quad = (q22 * ux * ux - 2 * q12 * ux * uy + q11 * uy * uy) / det
+    return 1.0 / np.sqrt(np.maximum(quad, 1e-300))
+
+
+@dataclasses.dataclass
+class _EllipseFit:
+    """The geometric fit: per direction an ellipse, shared lost motion and cyclic error, with covariance."""
+
+    params: np.ndarray
+    cov: np.ndarray
+    n_dir: int
+
+    def ellipse(self, k: int) -> np.ndarray:
+        return self.params[5 * k:5 * k + 5]
+
+    @property
+    def shared(self) -> np.ndarray:
+        return self.params[5 * self.n_dir:]
+
+
+def _corrected(params: np.ndarray, k: int, n_dir: int, trace: CircleTrace, reversals: _Reversals,
+               cyclic_period_m: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The trace's points with the lost motion and cyclic error taken out, about its ellipse's centre, and the
+    radial distance of each from that ellipse."""
+    cx, cy, q11, q12, q22 = params[5 * k:5 * k + 5]
+    b_x, b_y = params[5 * n_dir:5 * n_dir + 2]
+    x = trace.x_m + 0.5 * b_x * reversals.travel_x
+    y = trace.y_m + 0.5 * b_y * reversals.travel_y
     if cyclic_period_m:
-        x = np.concatenate([tr.x_m for tr in traces])
-        y = np.concatenate([tr.y_m for tr in traces])
-        wx, wy = 2 * math.pi * x / cyclic_period_m, 2 * math.pi * y / cyclic_period_m
-        columns += [c1 * np.cos(wx), c1 * np.sin(wx), s1 * np.cos(wy), s1 * np.sin(wy)]
-    return np.column_stack(columns), np.concatenate(devs), phi, which
+        a, b, c, d = params[5 * n_dir + 2:5 * n_dir + 6]
+        wx, wy = 2 * math.pi * trace.x_m / cyclic_period_m, 2 * math.pi * trace.y_m / cyclic_period_m
+        x = x - a * np.cos(wx) - b * np.sin(wx)
+        y = y - c * np.cos(wy) - d * np.sin(wy)
+    dx, dy = x - cx, y - cy
+    return dx, dy, np.hypot(dx, dy) - _ellipse_radius(dx, dy, q11, q12, q22)
 
 
-def _beyond_first_order(phi: np.ndarray, direction: np.ndarray, lag_rad: np.ndarray, scale: float,
-                        radius_m: float) -> np.ndarray:
-    """What a relative lag of the Y axis (``lag_rad`` of the circle's angle) and a scale mismatch ``scale``
-    (eps_x - eps_y) add to the radius beyond their first-order terms ``-d R lag/2 sin 2phi + scale R/2 cos 2phi``,
-    at the polar angles ``phi``: the path (R (1 + scale/2) cos a, R (1 - scale/2) sin(a - d lag))."""
-    out = np.zeros(phi.size)
-    grid = np.linspace(0.0, 2 * math.pi, 4097)[:-1]
-    for d in (-1, 1):
-        for lag in np.unique(lag_rad[direction == d]):
-            mine = (direction == d) & (lag_rad == lag)
-            if not mine.any():
-                continue
-            x, y = (1 + scale / 2) * np.cos(grid), (1 - scale / 2) * np.sin(grid - d * lag)
-            angle, r = np.mod(np.arctan2(y, x), 2 * math.pi), np.hypot(x, y)
-            order = np.argsort(angle)
-            exact = radius_m * (np.interp(phi[mine], angle[order], r[order], period=2 * math.pi) - 1.0)
-            first = radius_m / 2.0 * (scale * np.cos(2 * phi[mine]) - d * lag * np.sin(2 * phi[mine]))
-            out[mine] = exact - first
-    return out
+def _fit_ellipses(traces: Sequence[CircleTrace], reversals: Sequence[_Reversals],
+                  cyclic_period_m: float | None) -> _EllipseFit:
+    """Least squares of the radial distances of the points (outside the reversal zones) from their ellipses."""
+    from scipy.optimize import least_squares
+
+    n_dir = len(traces)
+    start = np.concatenate([_algebraic_ellipse(tr.x_m[r.use], tr.y_m[r.use]) for tr, r in zip(traces, reversals)]
+                           + [np.zeros(2 + (4 if cyclic_period_m else 0))])
+
+    def residuals(params: np.ndarray) -> np.ndarray:
+        return np.concatenate([_corrected(params, k, n_dir, tr, r, cyclic_period_m)[2][r.use]
+                               for k, (tr, r) in enumerate(zip(traces, reversals))])
+
+    radius = float(np.sqrt(abs(start[2] * start[4] - start[3] ** 2)) ** 0.5)
+    scale = np.concatenate([[radius * 1e-3, radius * 1e-3, radius ** 2 * 1e-3, radius ** 2 * 1e-3,
+                             radius ** 2 * 1e-3]] * n_dir + [np.full(start.size - 5 * n_dir, 1e-6)])
+    solution = least_squares(residuals, start, x_scale=scale, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                             max_nfev=200 * start.size)
+    residual, jac = solution.fun, solution.jac
+    dof = max(residual.size - start.size, 1)
+    variance = float(residual @ residual) / dof
+    inflation = _correlation_length(residual)
+    cov = np.linalg.pinv(jac.T @ jac) * variance * inflation
+    return _EllipseFit(solution.x, cov, n_dir)
 
 
-def _fit(design: np.ndarray, deviation: np.ndarray, use: np.ndarray) -> np.ndarray:
-    """Least squares through the normal equations of the column-scaled design (a few columns, many rows)."""
-    a = design[use]
-    scale = np.sqrt(np.mean(a ** 2, axis=0))
-    scale = np.where(scale > 0, scale, 1.0)  # an empty column gets a zero coefficient
-    a = a / scale
-    coef, *_ = np.linalg.lstsq(a.T @ a, a.T @ deviation[use], rcond=None)
-    return coef / scale
+def _correlation_length(residual: np.ndarray) -> float:
+    """How many consecutive residuals count as one independent sample: the lag at which their autocorrelation
+    first falls below 1/e (at least 1)."""
+    r = residual - residual.mean()
+    power = float(r @ r)
+    if r.size < 4 or power <= 0:
+        return 1.0
+    spectrum = np.fft.rfft(r, 2 * r.size)
+    autocorrelation = np.fft.irfft(spectrum * spectrum.conj())[:r.size] / power
+    below = np.flatnonzero(autocorrelation < 1 / math.e)
+    return float(below[0]) if below.size else float(r.size)
+
+
+def _propagate(function, values: np.ndarray, cov: np.ndarray) -> float:
+    """Standard deviation of ``function(values)`` from the covariance of ``values`` (first order)."""
+    values = np.asarray(values, dtype=float)
+    base = function(values)
+    gradient = np.zeros(values.size)
+    for i in range(values.size):
+        h = 1e-6 * max(abs(values[i]), 1e-12)
+        shifted = values.copy()
+        shifted[i] += h
+        gradient[i] = (function(shifted) - base) / h
+    return float(math.sqrt(max(gradient @ cov @ gradient, 0.0)))
+
+
+def _shape(params: np.ndarray, k: int) -> np.ndarray:
+    q11, q12, q22 = params[5 * k + 2:5 * k + 5]
+    return np.array([[q11, q12], [q12, q22]])
+
+
+def _fundamentals(trace: CircleTrace, omega_rad_s: float, harmonics: int,
+                  keep: np.ndarray | None = None) -> tuple[complex, complex, float]:
+    """The complex amplitudes ``v`` of ``Re(v e^{j w t})`` of the trace's x and y at the traversal frequency
+    (whole revolutions, ``harmonics`` more harmonics beside it), and the larger standard error of their parts
+    for white residuals."""
+    t, x, y = trace.t_s, trace.x_m, trace.y_m
+    if keep is not None:
+        t, x, y = t[keep], x[keep], y[keep]
+    columns = [np.ones_like(t)]
+    for k in range(1, harmonics + 1):
+        columns += [np.cos(k * omega_rad_s * t), np.sin(k * omega_rad_s * t)]
+    design = np.column_stack(columns)
+    coef, *_ = np.linalg.lstsq(design, np.column_stack([x, y]), rcond=None)
+    residual = np.column_stack([x, y]) - design @ coef
+    dof = max(t.size - design.shape[1], 1)
+    inverse = np.linalg.pinv(design.T @ design)
+    sigma = math.sqrt(float(np.max(np.sum(residual ** 2, axis=0))) / dof * float(max(inverse[1, 1], inverse[2, 2])))
+    return complex(coef[1, 0], -coef[2, 0]), complex(coef[1, 1], -coef[2, 1]), sigma
+
+
+def _shear_of(phasors: Sequence[tuple[complex, complex]]) -> float:
+    """Squareness [rad] from the tool point's fundamentals ``(v_x, v_y)`` of both directions.
+
+    The fundamentals trace an ellipse of shape matrix ``Re(v v^H)``. A lag or a gain of either loop (of any
+    order), and any effect the same for both axes under the mirror y -> -y, turns that ellipse one way in CCW and
+    the mirror way in CW, so the mean of both directions' matrices is ``S D S^T``: D diagonal, S the shear of the
+    Y axis leaning by gamma. Hence ``tan gamma = M12 / M22`` of the mean."""
+    mean = np.zeros((2, 2))
+    for v_x, v_y in phasors:
+        v = np.array([v_x, v_y])
+        mean += np.real(np.outer(v, v.conj()))
+    return float(math.atan2(mean[0, 1], mean[1, 1]))
+
+
+def _squareness(traces: Sequence[CircleTrace], nominal: Circle, omega_rad_s: float) -> tuple[float, float]:
+    """Squareness [rad] and its standard uncertainty.
+
+    The estimate comes from the fundamentals (:func:`_shear_of`). Its uncertainty comes from what a machine that
+    is symmetric under the mirror y -> -y could not produce: the CW path mirrored is then the CCW path, except for
+    the squareness (``gamma R sin 2 phi`` between them) and the centre. The residual of that difference, with
+    its correlation along the path, sets the uncertainty."""
+    estimate = _shear_of([_fundamentals(tr, omega_rad_s, SQUARENESS_HARMONICS[0])[:2] for tr in traces])
+    by_direction = {tr.direction: tr for tr in traces}
+    ccw, cw = by_direction[1], by_direction[-1]
+    cy = nominal.centre_y_m
+    mirrored = CircleTrace(cw.t_s, cw.x_m, 2 * cy - cw.y_m, 1, cw.feed_m_s)
+    grid = np.arange(0.0, 2 * math.pi, HYSTERESIS_GRID_RAD)
+    centre = (nominal.centre_x_m, cy)
+    difference = radius_on_grid_m(ccw, centre, grid) - radius_on_grid_m(mirrored, centre, grid)
+    design = np.column_stack([np.ones_like(grid), np.cos(grid), np.sin(grid), nominal.radius_m * np.sin(2 * grid)])
+    coef, *_ = np.linalg.lstsq(design, difference, rcond=None)
+    residual = difference - design @ coef
+    variance = float(residual @ residual) / max(grid.size - design.shape[1], 1) * _correlation_length(residual)
+    sigma = math.sqrt(variance * float(np.linalg.pinv(design.T @ design)[3, 3]))
+    return estimate, sigma
+
+
+def _squareness_rad(params: np.ndarray, n_dir: int) -> float:
+    """The shear that the mean of the fitted ellipses' shape matrices holds (see :func:`_shear_of`); it sets the
+    axes' own frame for the servo and scaling mismatch."""
+    mean = sum(_shape(params, k) for k in range(n_dir)) / n_dir
+    return float(math.atan2(mean[0, 1], mean[1, 1]))
+
+
+def _unsheared(params: np.ndarray, n_dir: int) -> list[np.ndarray]:
+    """Each direction's shape matrix in the axes' own frame (the shear of the squareness taken out)."""
+    gamma = _squareness_rad(params, n_dir)
+    shear_inv = np.linalg.inv(np.array([[1.0, math.sin(gamma)], [0.0, math.cos(gamma)]]))
+    return [shear_inv @ _shape(params, k) @ shear_inv.T for k in range(n_dir)]
+
+
+def _servo_mismatch_s(params: np.ndarray, traces: Sequence[CircleTrace], omega_rad_s: float) -> float:
+    """How much later Y follows than X [s]: the axes' phase difference Delta of the path
+    ``(A_x cos a, A_y sin(a - d Delta))``, whose shape matrix has ``P12 = -d A_x A_y sin Delta``."""
+    lags = []
+    for k, (shape, tr) in enumerate(zip(_unsheared(params, len(traces)), traces)):
+        sin_delta = -tr.direction * shape[0, 1] / math.sqrt(shape[0, 0] * shape[1, 1])
+        lags.append(math.asin(float(np.clip(sin_delta, -1.0, 1.0))) / omega_rad_s)
+    return float(np.mean(lags))
+
+
+def _scaling_mismatch(params: np.ndarray, n_dir: int, radius_m: float) -> float:
+    """eps_x - eps_y [-]: the difference of the axes' amplitudes over the radius, mean of the directions."""
+    return float(np.mean([(math.sqrt(s[0, 0]) - math.sqrt(s[1, 1])) / radius_m
+                          for s in _unsheared(params, n_dir)]))
+
+
+def _resolution(value: float, sigma: float, key: str) -> str | None:
+    """Why a diagnostic is not resolved, or None when it is."""
+    if not math.isfinite(value):
+        return None
+    floor = RESOLVED_FLOOR.get(key, 0.0)
+    if key.startswith("backlash") and value + 3 * sigma < -floor:
+        return (f"negative lost motion ({value:.3g} ± {3 * sigma:.2g} µm, 3 sigma) is not physical: it is what the "
+                "loop's lag or a shape the ballbar model does not hold leaves at the reversals")
+    if 3 * sigma > max(RESOLVED_RELATIVE * abs(value), floor):
+        return (f"the ballbar model does not fit well enough: {value:.4g} ± {3 * sigma:.2g} (3 sigma) "
+                f"from what the model leaves")
+    return None
 
 
 def _spikes(trace: CircleTrace, phi: np.ndarray, residual: np.ndarray) -> list[ReversalSpike]:
@@ -344,16 +534,16 @@ def _radius_of(trace: CircleTrace) -> float:
 
 def diagnose(traces: Sequence[CircleTrace], nominal: Circle, cyclic_period_m: float | None = None,
              reversal_zone_deg: tuple[float, float] = REVERSAL_ZONE_DEG) -> Diagnostics:
-    """Fit the ballbar error model to the radial deviation of the traces (one per direction, CW and/or CCW).
+    """Fit the ballbar error model to the traces (one per direction, CW and/or CCW).
 
-    The model of ``r - R`` about the nominal centre, per sample at polar angle phi of a trace of direction d
-    (+1 CCW) and feed F: a mean radius and a centre offset per trace; ``(eps_x - eps_y) R/2 cos 2phi``
-    (scaling mismatch); ``gamma R/2 sin 2phi`` (squareness, the same in both directions);
-    ``-d F (tau_y - tau_x)/2 sin 2phi`` (servo mismatch, which turns with the direction); half the backlash of
-    each axis as a step at its reversals, against the travel; and, with ``cyclic_period_m``, a sinusoid of each
-    axis' position. Fitted by least squares to the samples outside the reversal zones (where the transients of
-    the reversals are), then refined for the shape of large servo and scale mismatches beyond first order. The
-    reversal spikes are what the fitted model leaves near each reversal.
+    The model, fitted to the points outside the reversal zones by least squares of their radial distances: the
+    path of each direction is an ellipse (any centre and shape, which holds the lag and amplitude of both loops
+    exactly), after each axis' lost motion (half its backlash against the travel, shared by the directions) and,
+    optionally, a cyclic error of each axis' position are taken out. Squareness is the part of the ellipses'
+    shape that is the same in both directions, servo and scaling mismatch the part that turns over with the
+    direction and the difference of the axes' amplitudes. The reversal spikes are what the fitted model leaves
+    near each reversal. Each diagnostic has a standard uncertainty from the fit (for correlated residuals); one
+    the data cannot support is listed in ``not_resolved`` with the reason and reported as NaN.
 
     Parameters
     ----------
@@ -373,48 +563,63 @@ def diagnose(traces: Sequence[CircleTrace], nominal: Circle, cyclic_period_m: fl
     """
     if not traces or any(t.x_m.size < 16 for t in traces):
         raise ValueError("diagnostics need at least 16 samples per direction")
-    design, deviation, phi, which = _design(traces, nominal, cyclic_period_m)
-    directions = {t.direction for t in traces}
-    if len(directions) < 2:  # one direction: squareness and servo mismatch are the same column
-        design[:, 3 * len(traces) + 2] = 0.0
-    n = 3 * len(traces)
-    d = np.concatenate([np.full(t.x_m.size, t.direction) for t in traces])
-    omega = np.concatenate([np.full(t.x_m.size, t.feed_m_s / nominal.radius_m) for t in traces])
-    before, after = reversal_zone_deg
-    use = np.ones(deviation.size, dtype=bool)
-    for angle_deg, _ in REVERSALS_DEG:
-        past = _past_reversal_deg(phi, d, angle_deg)
-        use &= ~((past >= -before) & (past <= after))
-    if use.sum() < design.shape[1] * 4:
+    omega = traces[0].feed_m_s / nominal.radius_m
+    both_directions = len({t.direction for t in traces}) == 2
+    n_dir = len(traces)
+    centre = (nominal.centre_x_m, nominal.centre_y_m)
+    phis = [polar(tr.x_m, tr.y_m, centre)[0] for tr in traces]
+    reversals = [_reversals(tr, omega, reversal_zone_deg) for tr in traces]
+    n_params = 5 * n_dir + 2 + (4 if cyclic_period_m else 0)
+    if sum(int(r.use.sum()) for r in reversals) < 4 * n_params or any(int(r.use.sum()) < 8 for r in reversals):
+        before, after = reversal_zone_deg
         raise ValueError(f"the reversal zones (-{before:g} to +{after:g} deg) leave too few samples to fit")
-    coef = _fit(design, deviation, use)
-    for _ in range(3):  # the shape of servo and scale mismatch beyond first order, from the latest estimate
-        corrected = deviation - _beyond_first_order(phi, d, omega * coef[n + 2], coef[n], nominal.radius_m)
-        coef = _fit(design, corrected, use)
-    residual = corrected - design @ coef
-    spikes = {tr.name: _spikes(tr, phi[which == k], residual[which == k]) for k, tr in enumerate(traces)}
-    scaling, gamma, mismatch, b_x, b_y = coef[n:n + 5]
+    fit = _fit_ellipses(traces, reversals, cyclic_period_m)
+    p, cov = fit.params, fit.cov
+    b = 5 * n_dir
+    figures = {"squareness_um_per_m": math.nan, "servo_mismatch_ms": math.nan,
+               "backlash_x_um": p[b] * 1e6, "backlash_y_um": p[b + 1] * 1e6,
+               "scaling_mismatch_um_per_m": _scaling_mismatch(p, n_dir, nominal.radius_m) * 1e6}
+    uncertainty = {"backlash_x_um": math.sqrt(cov[b, b]) * 1e6, "backlash_y_um": math.sqrt(cov[b + 1, b + 1]) * 1e6,
+                   "scaling_mismatch_um_per_m": _propagate(
+                       lambda v: _scaling_mismatch(v, n_dir, nominal.radius_m), p, cov) * 1e6}
+    if both_directions:
+        gamma, sigma = _squareness(traces, nominal, omega)
+        figures["squareness_um_per_m"], uncertainty["squareness_um_per_m"] = gamma * 1e6, sigma * 1e6
+        figures["servo_mismatch_ms"] = _servo_mismatch_s(p, traces, omega) * 1e3
+        uncertainty["servo_mismatch_ms"] = _propagate(lambda v: _servo_mismatch_s(v, traces, omega), p, cov) * 1e3
+
+    residual_parts, spikes = [], {}
+    for k, tr in enumerate(traces):
+        residual = _corrected(p, k, n_dir, tr, reversals[k], cyclic_period_m)[2]
+        spikes[tr.name] = _spikes(tr, phis[k], residual)
+        residual_parts.append(residual[reversals[k].use])
+    residual_rms = float(np.sqrt(np.mean(np.concatenate(residual_parts) ** 2)))
+
     cyclic_x = cyclic_y = None
     if cyclic_period_m:
-        cyclic_x = float(math.hypot(coef[n + 5], coef[n + 6]) * 1e6)
-        cyclic_y = float(math.hypot(coef[n + 7], coef[n + 8]) * 1e6)
+        cyclic_x = float(math.hypot(p[b + 2], p[b + 3]) * 1e6)
+        cyclic_y = float(math.hypot(p[b + 4], p[b + 5]) * 1e6)
     lsc = least_squares_circle(np.concatenate([t.x_m for t in traces]), np.concatenate([t.y_m for t in traces]))
     offsets, radii = {}, {}
     for tr in traces:
         own = least_squares_circle(tr.x_m, tr.y_m)
         offsets[tr.name] = [(own.centre_x_m - nominal.centre_x_m) * 1e6, (own.centre_y_m - nominal.centre_y_m) * 1e6]
         radii[tr.name] = (own.radius_m - nominal.radius_m) * 1e6
+    not_resolved = {}
+    for key, value in figures.items():
+        reason = _resolution(value, uncertainty.get(key, 0.0), key)
+        if reason is not None:
+            not_resolved[key] = reason
+            figures[key] = math.nan
     return Diagnostics(
-        squareness_um_per_m=float(gamma * 1e6) if len(directions) == 2 else float("nan"),
-        servo_mismatch_ms=float(mismatch * 1e3) if len(directions) == 2 else float("nan"),
-        backlash_x_um=float(b_x * 1e6), backlash_y_um=float(b_y * 1e6),
-        scaling_mismatch_um_per_m=float(scaling * 1e6),
+        **{k: float(v) for k, v in figures.items()},
         lsc_centre_offset_x_um=(lsc.centre_x_m - nominal.centre_x_m) * 1e6,
         lsc_centre_offset_y_um=(lsc.centre_y_m - nominal.centre_y_m) * 1e6,
         centre_offset_um=offsets, mean_radius_deviation_um=radii,
         cyclic_period_mm=cyclic_period_m * 1e3 if cyclic_period_m else None,
         cyclic_error_x_um=cyclic_x, cyclic_error_y_um=cyclic_y,
-        spikes=spikes, residual_rms_um=float(np.sqrt(np.mean(residual[use] ** 2)) * 1e6))
+        spikes=spikes, residual_rms_um=residual_rms * 1e6,
+        uncertainty_um={k: float(v) for k, v in uncertainty.items()}, not_resolved=not_resolved)
 
 
 def iso_230_4(traces: Sequence[CircleTrace], nominal: Circle) -> dict:

@@ -269,12 +269,15 @@ def _view(traces: Sequence[CircleTrace], nominal: Circle, cyclic_period_m: float
 def flat_figures(result: dict[str, Any]) -> dict[str, Any]:
     """The numbers of a ``circular_test.json`` in one flat mapping (what ``cosim check`` limits name): the
     tool-point figures under their keys, the feedback ones as ``feedback_KEY``, and each reversal spike as
-    ``spike_DIRECTION_AXIS_ANGLE_height_um`` (and ``feedback_spike_...``)."""
+    ``spike_DIRECTION_AXIS_ANGLE_height_um`` (and ``feedback_spike_...``). A diagnostic that was not resolved
+    maps to the reason, a string."""
     flat: dict[str, Any] = {}
     for prefix, figures in (("", result), ("feedback_", result.get("feedback") or {})):
         for key, value in figures.items():
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 flat[prefix + key] = float(value)
+        for key, reason in (figures.get("not_resolved") or {}).items():
+            flat[prefix + key] = f"not resolved: {reason}"
         for direction, spikes in (figures.get("spikes") or {}).items():
             for spike in spikes:
                 name = f"{prefix}spike_{direction}_{spike['axis']}_{spike['angle_deg']:g}"
@@ -419,15 +422,27 @@ def format_table(result: dict) -> str:
             ("least-squares centre offset Y", "lsc_centre_offset_y_um", "µm"),
             ("cyclic error X", "cyclic_error_x_um", "µm"), ("cyclic error Y", "cyclic_error_y_um", "µm")]
     fb = result.get("feedback", {})
-    lines = [f"{'':52} {'tool point':>12} {'feedback':>12}"]
+    lines = [f"{'':52} {'tool point':>22} {'feedback':>22}"]
     for label, key, unit in rows:
-        lines.append(f"{label + ' [' + unit + ']':52} {_fmt(result.get(key)):>12} {_fmt(fb.get(key)):>12}")
+        lines.append(f"{label + ' [' + unit + ']':52} {_figure(result, key):>22} {_figure(fb, key):>22}")
+    for view, figures in (("tool point", result), ("feedback", fb)):
+        for key, reason in (figures.get("not_resolved") or {}).items():
+            lines.append(f"not resolved, {view}, {key}: {reason}")
     for view, figures in (("tool point", result), ("feedback", fb)):
         for direction, spikes in (figures.get("spikes") or {}).items():
             text = ", ".join(f"{s['axis'].upper()}@{s['angle_deg']:g}° {_fmt(s['height_um'])} µm/"
                              f"{_fmt(s['length_ms'])} ms" for s in spikes)
             lines.append(f"reversal spikes, {view}, {direction.upper()}: {text}")
     return "\n".join(lines)
+
+
+def _figure(figures: dict, key: str) -> str:
+    """A figure with its 3-sigma uncertainty where it has one, or why it was not resolved."""
+    if key in (figures.get("not_resolved") or {}):
+        return "not resolved"
+    sigma = (figures.get("uncertainty_um") or {}).get(key)
+    text = _fmt(figures.get(key))
+    return text if sigma is None or text == "-" else f"{text} ± {_fmt(3 * sigma)}"
 
 
 def _fmt(value: Any) -> str:

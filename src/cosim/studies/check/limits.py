@@ -49,6 +49,9 @@ def check_limits(summary: dict[str, Any], limits: Sequence[Limit]) -> list[Limit
             hint = f"; did you mean {', '.join(close)}?" if close else ""
             results.append(LimitResult(limit, math.nan, False, f"{limit.metric} is not in summary.json{hint}"))
             continue
+        if isinstance(value, str):  # a figure the data could not resolve: the reason
+            results.append(LimitResult(limit, math.nan, False, f"{limit.metric}: {value}"))
+            continue
         if value is None or isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             results.append(LimitResult(limit, math.nan, False, f"{limit.metric} was not measured ({value!r})"))
             continue
