@@ -245,9 +245,9 @@ class Diagnostics:
 RESOLVED_RELATIVE = 0.5
 RESOLVED_FLOOR = {"squareness_um_per_m": 2.0, "servo_mismatch_ms": 0.1, "scaling_mismatch_um_per_m": 10.0,
                   "backlash_x_um": 1.0, "backlash_y_um": 1.0}
-#: Harmonics of the traversal frequency fitted beside the fundamental when squareness is read, and the
-#: variants whose spread is the estimate's systematic uncertainty.
-SQUARENESS_HARMONICS = (5, 3, 9)
+#: Harmonics of the traversal frequency fitted beside the fundamental, so that the shape of the reversals leaves
+#: the fundamental alone.
+FUNDAMENTAL_HARMONICS = 5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -264,7 +264,7 @@ def _reversals(trace: CircleTrace, omega_rad_s: float, zone_deg: tuple[float, fl
     """Each axis reverses where its fundamental ``Re(v e^{j w t})`` does, which a lag moves away from the polar
     angles 0, 90, 180 and 270 deg; the zones span ``zone_deg`` before and after each reversal, along the
     travel."""
-    v_x, v_y, _ = _fundamentals(trace, omega_rad_s, SQUARENESS_HARMONICS[0])
+    v_x, v_y = _fundamentals(trace, omega_rad_s)
     before, after = zone_deg
     out, use = [], np.ones(trace.t_s.size, dtype=bool)
     for v in (v_x, v_y):
@@ -306,14 +306,6 @@ class _EllipseFit:
 
     params: np.ndarray
     cov: np.ndarray
-    n_dir: int
-
-    def ellipse(self, k: int) -> np.ndarray:
-        return self.params[5 * k:5 * k + 5]
-
-    @property
-    def shared(self) -> np.ndarray:
-        return self.params[5 * self.n_dir:]
 
 
 def _corrected(params: np.ndarray, k: int, n_dir: int, trace: CircleTrace, reversals: _Reversals,
@@ -346,7 +338,7 @@ def _fit_ellipses(traces: Sequence[CircleTrace], reversals: Sequence[_Reversals]
         return np.concatenate([_corrected(params, k, n_dir, tr, r, cyclic_period_m)[2][r.use]
                                for k, (tr, r) in enumerate(zip(traces, reversals))])
 
-    radius = float(np.sqrt(abs(start[2] * start[4] - start[3] ** 2)) ** 0.5)
+    radius = float(abs(start[2] * start[4] - start[3] ** 2) ** 0.25)
     scale = np.concatenate([[radius * 1e-3, radius * 1e-3, radius ** 2 * 1e-3, radius ** 2 * 1e-3,
                              radius ** 2 * 1e-3]] * n_dir + [np.full(start.size - 5 * n_dir, 1e-6)])
     solution = least_squares(residuals, start, x_scale=scale, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14,
@@ -356,7 +348,7 @@ def _fit_ellipses(traces: Sequence[CircleTrace], reversals: Sequence[_Reversals]
     variance = float(residual @ residual) / dof
     inflation = _correlation_length(residual)
     cov = np.linalg.pinv(jac.T @ jac) * variance * inflation
-    return _EllipseFit(solution.x, cov, n_dir)
+    return _EllipseFit(solution.x, cov)
 
 
 def _correlation_length(residual: np.ndarray) -> float:
@@ -390,24 +382,15 @@ def _shape(params: np.ndarray, k: int) -> np.ndarray:
     return np.array([[q11, q12], [q12, q22]])
 
 
-def _fundamentals(trace: CircleTrace, omega_rad_s: float, harmonics: int,
-                  keep: np.ndarray | None = None) -> tuple[complex, complex, float]:
-    """The complex amplitudes ``v`` of ``Re(v e^{j w t})`` of the trace's x and y at the traversal frequency
-    (whole revolutions, ``harmonics`` more harmonics beside it), and the larger standard error of their parts
-    for white residuals."""
-    t, x, y = trace.t_s, trace.x_m, trace.y_m
-    if keep is not None:
-        t, x, y = t[keep], x[keep], y[keep]
+def _fundamentals(trace: CircleTrace, omega_rad_s: float) -> tuple[complex, complex]:
+    """The complex amplitudes ``v`` of ``Re(v e^{j w t})`` of the trace's x and y at the traversal frequency w,
+    fitted over its whole revolutions beside the mean and :data:`FUNDAMENTAL_HARMONICS` more harmonics."""
+    t = trace.t_s
     columns = [np.ones_like(t)]
-    for k in range(1, harmonics + 1):
+    for k in range(1, FUNDAMENTAL_HARMONICS + 2):
         columns += [np.cos(k * omega_rad_s * t), np.sin(k * omega_rad_s * t)]
-    design = np.column_stack(columns)
-    coef, *_ = np.linalg.lstsq(design, np.column_stack([x, y]), rcond=None)
-    residual = np.column_stack([x, y]) - design @ coef
-    dof = max(t.size - design.shape[1], 1)
-    inverse = np.linalg.pinv(design.T @ design)
-    sigma = math.sqrt(float(np.max(np.sum(residual ** 2, axis=0))) / dof * float(max(inverse[1, 1], inverse[2, 2])))
-    return complex(coef[1, 0], -coef[2, 0]), complex(coef[1, 1], -coef[2, 1]), sigma
+    coef, *_ = np.linalg.lstsq(np.column_stack(columns), np.column_stack([trace.x_m, trace.y_m]), rcond=None)
+    return complex(coef[1, 0], -coef[2, 0]), complex(coef[1, 1], -coef[2, 1])
 
 
 def _shear_of(phasors: Sequence[tuple[complex, complex]]) -> float:
@@ -431,7 +414,7 @@ def _squareness(traces: Sequence[CircleTrace], nominal: Circle, omega_rad_s: flo
     is symmetric under the mirror y -> -y could not produce: the CW path mirrored is then the CCW path, except for
     the squareness (``gamma R sin 2 phi`` between them) and the centre. The residual of that difference, with
     its correlation along the path, sets the uncertainty."""
-    estimate = _shear_of([_fundamentals(tr, omega_rad_s, SQUARENESS_HARMONICS[0])[:2] for tr in traces])
+    estimate = _shear_of([_fundamentals(tr, omega_rad_s) for tr in traces])
     by_direction = {tr.direction: tr for tr in traces}
     ccw, cw = by_direction[1], by_direction[-1]
     cy = nominal.centre_y_m

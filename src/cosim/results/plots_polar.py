@@ -99,6 +99,8 @@ def plot_polar(traces: Sequence[CircleTrace], nominal: Circle, file: str | Path,
 
 def _figure_text(f: dict) -> str:
     def num(key: str, digits: int = 2) -> str:
+        if key in (f.get("not_resolved") or {}):
+            return "n.r."
         value = f.get(key)
         return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
 
