@@ -109,6 +109,8 @@ def polar_figure(traces: Sequence[CircleTrace], nominal: Circle, title: str = ""
 
 def _figure_text(f: dict) -> str:
     def num(key: str, digits: int = 2) -> str:
+        if key in (f.get("not_resolved") or {}):
+            return "n.r."
         value = f.get(key)
         return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
 
