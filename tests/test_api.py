@@ -204,9 +204,10 @@ def test_the_circular_test_recovers_the_squareness_of_the_plant(tmp_path: Path) 
     assert abs(test.figures["feedback"]["squareness_um_per_m"]) < 2.0
     written = cosim.circular_test(**options, out=tmp_path / "ct", plot=False)
     assert (tmp_path / "ct" / "circular_test.json").is_file()
-    for key in ("circular_deviation_cw_um", "bidirectional_circular_deviation_um", "squareness_um_per_m",
-                "backlash_x_um", "servo_mismatch_ms"):
-        assert written.figures[key] == pytest.approx(test.figures[key], rel=1e-6, abs=1e-6), key
+    numbers = {k for k, v in test.figures.items() if isinstance(v, float)}
+    assert {"circular_deviation_cw_um", "squareness_um_per_m", "servo_mismatch_ms"} <= numbers
+    for key in numbers:  # the runs read back from timeseries.csv give the figures of the runs kept in memory
+        assert written.figures[key] == pytest.approx(test.figures[key], rel=1e-12, abs=1e-12, nan_ok=True), key
     figure = test.plot()
     assert figure.axes[0].name == "polar"
     assert "squareness" in test.table()
