@@ -6,6 +6,9 @@ site_dir: site
 strict: true
 exclude_docs: |
   *.ipynb
+  hooks.py
+hooks:
+  - docs/hooks.py
 theme:
   name: material
   features:

@@ -190,7 +190,7 @@ def test_identify_measures_the_fmus_inertia_and_damping(tmp_path: Path) -> None:
     assert saved == tmp_path / "identified.toml"
     run = cosim.simulate(identified=saved, stop_time_s=STOP_S)
     assert run.summary["nominal_model"]["J_x"] == pytest.approx(identified.nominal["J_x"], rel=1e-5)
-    assert identified.table().startswith("axis x:")
+    assert identified.text.startswith("axis x:")
 
 
 def test_the_circular_test_recovers_the_squareness_of_the_plant(tmp_path: Path) -> None:

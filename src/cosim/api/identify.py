@@ -32,6 +32,8 @@ class Identified:
         The folder written (``identified.toml``, ``identified.json``, plots), or ``None``.
     simulated_s : float
         Simulated time of all experiments [s].
+    text : str
+        The measured values with their uncertainties, as ``cosim identify`` prints them.
     """
 
     nominal: dict[str, Any]
@@ -40,11 +42,7 @@ class Identified:
     toml: str
     out: Path | None = None
     simulated_s: float = 0.0
-    _table: str = dataclasses.field(default="", repr=False)
-
-    def table(self) -> str:
-        """The measured values with their uncertainties, as the text ``cosim identify`` prints."""
-        return self._table
+    text: str = dataclasses.field(default="", repr=False)
 
     def save(self, path: str | Path) -> Path:
         """Write ``identified.toml`` to ``path`` (a file, or a folder to write it into) and return the file.
@@ -135,4 +133,4 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     uncertainty = {key: None if e is None else float(e.std) for key, e in estimates.items() if key in measured}
     return Identified(nominal=dict(tables["nominal"]), mechanics=dict(tables.get("mechanics", {})),
                       uncertainty=uncertainty, toml=report.toml, out=report.out, simulated_s=report.simulated_s,
-                      _table=format_summary(report))
+                      text=format_summary(report))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,25 +16,32 @@ if TYPE_CHECKING:
     from cosim.master.runner import RunConfig, RunReport
 
 
-@dataclasses.dataclass(frozen=True)
 class Result:
     """The outcome of one run: its time series and its summary.
 
-    Attributes
+    Parameters
     ----------
     summary : dict
-        The run's ``summary.json``: status, error statistics [m, µm, mm keys as named], the plant, the
-        controller and its parameters, the nominal model, the scenario.
+        The run's ``summary.json``: status, error statistics (in the unit their keys name: ``_mm``, ``_um``), the
+        plant, the controller and its parameters, the nominal model, the scenario.
     out : Path or None
         The result folder, or ``None`` for a run that wrote nothing.
     kept_previous : bool
         The run failed before recording a row, and ``out`` still holds the previous result.
+    timeseries : mapping, optional
+        Column name -> values of a run kept in memory; ``None``: read from ``out`` when asked for.
     """
 
-    summary: dict[str, Any]
-    out: Path | None = None
-    kept_previous: bool = False
-    _timeseries: Mapping[str, np.ndarray] | None = dataclasses.field(default=None, repr=False)
+    def __init__(self, summary: dict[str, Any], out: Path | None = None, kept_previous: bool = False,
+                 timeseries: Mapping[str, np.ndarray] | None = None) -> None:
+        self.summary = summary
+        self.out = out
+        self.kept_previous = kept_previous
+        self._timeseries = timeseries
+
+    def __repr__(self) -> str:
+        where = "in memory" if self.out is None else str(self.out)
+        return f"Result({self.status}, {len(self.columns)} columns, {self.summary.get('rows_written', 0)} rows, {where})"
 
     @property
     def timeseries(self) -> Mapping[str, np.ndarray]:
@@ -50,9 +56,8 @@ class Result:
         if self.out is None or name is None or self.kept_previous:
             raise ConfigError("this run kept no time series (it was run with timeseries='none', or it failed "
                               "before its first step)")
-        columns = read_result_timeseries(self.out / name)
-        object.__setattr__(self, "_timeseries", columns)
-        return columns
+        self._timeseries = read_result_timeseries(self.out / name)
+        return self._timeseries
 
     @property
     def status(self) -> str:
@@ -261,5 +266,5 @@ def result_of(report: RunReport) -> Result:
     """The :class:`Result` of a runner's :class:`~cosim.master.runner.RunReport`."""
     from cosim.results.files import jsonable
 
-    return Result(summary=jsonable(report.summary), out=report.out, kept_previous=report.kept_previous,
-                  _timeseries=report.timeseries)
+    return Result(jsonable(report.summary), out=report.out, kept_previous=report.kept_previous,
+                  timeseries=report.timeseries)

@@ -29,13 +29,18 @@ class CircularTestResult:
         The test's folder, or ``None`` for a test that wrote nothing.
     exit_code : int
         The ``cosim circular-test`` exit code (0: completed; else that of the failed run).
+    traces : dict
+        View (``"tool_point"``, ``"feedback"``) -> the evaluated revolutions of each direction
+        (:class:`cosim.metrics.circular.CircleTrace`: time [s], x, y [m]).
+    nominal_circle : Circle
+        The programmed circle (centre and radius [m]).
     """
 
     figures: dict[str, Any]
     out: Path | None
     exit_code: int = 0
-    _traces: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)
-    _nominal: Any = dataclasses.field(default=None, repr=False)
+    traces: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)
+    nominal_circle: Any = dataclasses.field(default=None, repr=False)
 
     @property
     def status(self) -> str:
@@ -81,7 +86,7 @@ class CircularTestResult:
         figures = self.figures if view == "tool_point" else self.figures["feedback"]
         test = self.figures["test"]
         title = f"{view.replace('_', ' ')}: R {test['radius_mm']:g} mm, F {test['feed_mm_s']:g} mm/s"
-        fig, _ = polar_figure(self._traces[view], self._nominal, title, figures, scale_um)
+        fig, _ = polar_figure(self.traces[view], self.nominal_circle, title, figures, scale_um)
         return fig
 
 
@@ -166,7 +171,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
                         cyclic_period_m=cyclic_period_m, polar_scale_um=polar_scale_um)
     report = run_circular_test(test)
     return CircularTestResult(figures=report.result, out=report.out, exit_code=report.exit_code,
-                              _traces=report.traces, _nominal=test.nominal)
+                              traces=report.traces, nominal_circle=test.nominal)
 
 
 def _directions(directions: Sequence[str] | str) -> tuple[str, ...]:

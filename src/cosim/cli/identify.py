@@ -19,7 +19,7 @@ def _handler(args: argparse.Namespace) -> int:
                           nominal=parse_assignments(args.nominal, "--nominal"), axes=args.axes,
                           travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
                           loop_bandwidth_Hz=args.loop_bandwidth, out=args.out, plot=not args.no_plot)
-    print(identified.table(), end="")
+    print(identified.text, end="")
     return 0
 
 
