@@ -240,14 +240,15 @@ class SweepResult:
         return len(self.rows)
 
 
-def sweep(*, grid: Mapping[str, Sequence[Any] | str] | None = None, random: Mapping[str, str] | None = None,
+def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = None,
+          random: Mapping[str, str] | Sequence[str] | None = None,
           samples: int = 64, seed: int = 0, fmu: str | Path | None = None, plant: str | Path | None = None,
           controller: str = "ccc_dob", controller_params: Mapping[str, Any] | None = None,
           trajectory: str = "circle", scenario: str = "nominal", params: Mapping[str, Any] | None = None,
           nominal: Mapping[str, Any] | None = None, step_s: float = 1e-3, stop_time_s: float | None = None,
           workers: int | None = None, scheduler: str | None = None, keep_timeseries: bool = False,
           timeout_s: float | None = None, max_points: int | None = None, out: str | Path = "sweep-results",
-          progress: bool = False) -> SweepResult:
+          progress: bool = False, run_options: Mapping[str, Any] | None = None) -> SweepResult:
     """A grid or seeded Monte-Carlo study over parameters, run in parallel, as ``cosim sweep`` runs it.
 
     Swept names: ``plant.NAME``, ``controller.NAME``, ``nominal.NAME`` (a plant parameter or constant input, a
@@ -256,12 +257,12 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | None = None, random: Mapp
 
     Parameters
     ----------
-    grid : mapping, optional
-        Name -> values (a sequence, or the text of ``--grid``: ``"v1,v2"`` or ``"start:stop:count"``); the
-        points are every combination.
-    random : mapping, optional
-        Name -> distribution (``"uniform:a:b"`` or ``"normal:mean:std"``); ``samples`` points drawn with
-        ``seed``. Give ``grid`` or ``random``.
+    grid : mapping or sequence of str, optional
+        Name -> values (a sequence, or the text of ``--grid``: ``"v1,v2"`` or ``"start:stop:count"``), or the
+        ``--grid`` texts themselves (``["J_scale=0.8,1.2"]``); the points are every combination.
+    random : mapping or sequence of str, optional
+        Name -> distribution (``"uniform:a:b"`` or ``"normal:mean:std"``), or the ``--random`` texts;
+        ``samples`` points drawn with ``seed``. Give ``grid`` or ``random``.
     samples : int
         Monte-Carlo sample count.
     seed : int
@@ -283,6 +284,9 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | None = None, random: Mapp
         The sweep's folder: ``sweep.csv`` grows as points finish (a sweep always writes it).
     progress : bool
         Draw the progress display on standard error.
+    run_options : mapping, optional
+        Further fields of every point's run (:class:`cosim.master.runner.RunConfig`, e.g. ``{"isolate": True}``);
+        they override the arguments above.
 
     Returns
     -------
@@ -297,21 +301,24 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | None = None, random: Mapp
     from cosim.studies.sweep import grid_points, monte_carlo_points, parse_axis, parse_distribution
     from cosim.studies.sweep.study import sweep as run_sweep
 
-    if bool(grid) == bool(random):
-        raise ConfigError("give grid={name: values} or random={name: distribution}, not both and not neither")
+    if grid and random:
+        raise ConfigError("give grid={name: values} or random={name: distribution}, not both")
     if workers is not None and workers < 1:
         raise ConfigError(f"workers must be at least 1, got {workers}")
     if max_points is not None and max_points < 1:
         raise ConfigError(f"max_points must be at least 1, got {max_points}")
-    base = run_config(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
-                      trajectory=trajectory, scenario=scenario, params=params, nominal=nominal, step_s=step_s,
-                      stop_time_s=stop_time_s)
+    fields = dict(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
+                  trajectory=trajectory, scenario=scenario, params=params, nominal=nominal, step_s=step_s,
+                  stop_time_s=stop_time_s)
+    base = run_config(**{**fields, **(run_options or {})})
     if grid:
-        axes = [parse_axis(f"{name}={_grid_text(values)}", max_points) for name, values in grid.items()]
-        points = grid_points(axes, max_points)
+        texts = ([f"{name}={_grid_text(values)}" for name, values in grid.items()] if isinstance(grid, Mapping)
+                 else list(grid))
+        points = grid_points([parse_axis(text, max_points) for text in texts], max_points)
     else:
-        points = monte_carlo_points([parse_distribution(f"{name}={text}") for name, text in random.items()],
-                                    samples, seed, max_points)
+        texts = ([f"{name}={text}" for name, text in random.items()] if isinstance(random, Mapping)
+                 else list(random or ()))
+        points = monte_carlo_points([parse_distribution(text) for text in texts], samples, seed, max_points)
     rows = run_sweep(base, points, Path(out), workers=workers, scheduler=scheduler, keep_timeseries=keep_timeseries,
                      progress=progress, timeout_s=timeout_s)
     return SweepResult(rows=rows, out=Path(out))

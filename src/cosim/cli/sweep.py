@@ -9,8 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from cosim.errors import ConfigError
-from cosim.studies.sweep.points import grid_points, monte_carlo_points, parse_axis, parse_distribution
-from cosim.studies.sweep.study import sweep
 
 
 def _description() -> str:
@@ -58,8 +56,8 @@ def register_cli(subparsers) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from cosim.api.studies import sweep
     from cosim.config import choose_plant, load_config, parse_assignments
-    from cosim.master.runner import RunConfig
 
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
     for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s"):
@@ -70,23 +68,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     fields["params"] = {**fields.get("params", {}), **parse_assignments(args.param, "--param")}
     fields["controller_params"] = {**fields.get("controller_params", {}),
                                    **parse_assignments(args.controller_param, "--controller-param")}
-    base = RunConfig(**fields)
     if args.grid and args.random:
         raise ConfigError("give --grid or --random, not both")
     if args.max_points is not None and args.max_points < 1:
         raise ConfigError(f"--max-points must be at least 1, got {args.max_points}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
-    if args.grid:
-        points = grid_points([parse_axis(a, args.max_points) for a in args.grid], args.max_points)
-    else:
-        points = monte_carlo_points([parse_distribution(d) for d in args.random], args.samples, args.seed,
-                                    args.max_points)
     t0 = time.perf_counter()
-    rows = sweep(base, points, args.out, workers=args.workers, scheduler=args.scheduler,
-                 keep_timeseries=args.keep_timeseries, timeout_s=args.timeout_s)
+    table = sweep(grid=args.grid, random=args.random, samples=args.samples, seed=args.seed,
+                  max_points=args.max_points, workers=args.workers, scheduler=args.scheduler,
+                  keep_timeseries=args.keep_timeseries, timeout_s=args.timeout_s, out=args.out, progress=True,
+                  run_options=fields)
     wall = time.perf_counter() - t0
-    failed = [r for r in rows if r["status"] != "completed"]
+    rows, failed = table.rows, table.failed
     print(f"{len(rows)} runs in {wall:.1f} s ({len(rows) / wall:.2f} runs/s), {len(failed)} failed -> "
           f"{args.out / 'sweep.csv'}")
     for r in failed[:10]:
