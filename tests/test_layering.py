@@ -101,10 +101,13 @@ def cycles(graph: dict[str, dict[str, list[str]]]) -> list[list[str]]:
     return found
 
 
-def test_the_graph_sees_imports_at_every_depth():
-    # cosim.api.simulate imports the runner only inside its functions: a deferred import is still a dependency
-    where = import_graph()["cosim.api"]["cosim.master"]
-    assert where and all(line.startswith(("cosim.api.simulate:", "cosim.api.studies:")) for line in where)
+def test_the_parser_sees_imports_at_every_depth(tmp_path: Path) -> None:
+    module = tmp_path / "simulate.py"
+    module.write_text("import numpy\n\n\ndef run():\n    from cosim.master.runner import run\n\n\n"
+                      "class Late:\n    import cosim.errors\n\n    def method(self):\n"
+                      "        from ..values import parse_toml\n        from . import simulate\n")
+    found = {target for target, _ in imported_modules("cosim.api.simulate", module)}
+    assert found == {"numpy", "cosim.master.runner", "cosim.errors", "cosim.values", "cosim.api.simulate"}
 
 
 def test_cycle_search_finds_a_planted_cycle():
