@@ -125,6 +125,17 @@ class OutputBusy(OutputError):
     exit_code = 13
 
 
+class UnhealthyRun(CosimError):
+    """The run ended, with all its files, but its result is not meaningful: the loop diverged (or left any sane
+    bound) or its command sat at the limit (``summary.json`` status ``diverged`` or ``saturated``)."""
+
+    exit_code = 15
+
+
+#: The ``summary.json`` statuses of a run that ended but whose result is not meaningful (exit code 15).
+UNHEALTHY_STATUSES = ("diverged", "saturated")
+
+
 class LimitError(ConfigError):
     """The run or sweep would be larger than a sane limit; an explicit ``--max-steps`` / ``--max-points`` allows
     it."""
@@ -146,5 +157,6 @@ EXIT_CODES = {
     12: "the result could not be written (--out unusable, disk full, file-size limit)",
     13: "the --out folder is in use by another run",
     14: "FMU asked to end the simulation (FMI 3.0 terminateSimulation)",
+    15: "the run ended but its result is not meaningful: it diverged or its command sat at the limit",
     130: "interrupted (Ctrl-C)",
 }

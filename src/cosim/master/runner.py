@@ -17,14 +17,14 @@ from typing import Any
 
 from cosim import __version__
 from cosim.control.controller import controller_parameters, make_controller
-from cosim.errors import ConfigError, CosimError, FmuCrash, OutputError
+from cosim.errors import UNHEALTHY_STATUSES, ConfigError, CosimError, FmuCrash, OutputError, UnhealthyRun
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
 from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.plants.bundled_files import bundled_fmu
-from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, NpyRecorder, ProgressBar,
-                                     ToolPointErrorObserver)
+from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, NpyRecorder,
+                                     ProgressBar, ToolPointErrorObserver)
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 from cosim.master import native_exit
@@ -132,7 +132,9 @@ class RunReport:
 
     @property
     def exit_code(self) -> int:
-        return 0 if self.outcome.error is None else self.outcome.error.exit_code
+        if self.outcome.error is not None:
+            return self.outcome.error.exit_code
+        return UnhealthyRun.exit_code if self.summary.get("status") in UNHEALTHY_STATUSES else 0
 
 
 class PlantCache:
@@ -412,8 +414,12 @@ def _stop_time_s(config: RunConfig, trajectory=None, default_experiment=None) ->
 
 
 def _execute(config, plant, fmu_description, controller, trajectory, scenario, nominal, parameters, manipulators,
-             signals, initial_inputs, stop, extra_summary=None) -> RunReport:
-    """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs)."""
+             signals, initial_inputs, stop, extra_summary=None, notices=(), start_hint="") -> RunReport:
+    """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs).
+
+    ``notices`` are said before the run (one console line each) and recorded; ``start_hint`` tells a run whose
+    plant starts away from the reference how to fix it (the start mapping).
+    """
     _check_steps(config, steps_in(stop, config.step_s))
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -422,10 +428,17 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     observers = [recorder]
     errors = ErrorObserver(trajectory) if trajectory is not None else None
     tool_point = ToolPointErrorObserver(trajectory) if trajectory is not None else None
+    health = HealthObserver(config.step_s, _command_limits(controller, nominal)) if controller is not None else None
     if errors is not None:
         observers += [errors, tool_point]
+    if health is not None:
+        observers.append(health)
     if config.progress:
         observers.append(ProgressBar())
+    design = _design_check(controller, nominal)
+    warnings = [*notices, *(design["warnings"] if design else ())]
+    for message in warnings:
+        log.warning(message)
     master = Master(plant, config.step_s, stop, controller=controller, trajectory=trajectory,
                     manipulators=manipulators, observers=observers, signals=signals,
                     initial_inputs=initial_inputs)
@@ -436,8 +449,13 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         outcome = master.run(parameters)
     if getattr(recorder, "error", None) and outcome.error is None:  # the rows were computed but not all kept
         outcome.error = OutputError(recorder.error)
+    if controller is not None and outcome.steps:  # what the controller decided at its first sample
+        with contextlib.suppress(CosimError):
+            controller_values = controller_parameters(controller, config.controller)
     summary = _summary(config, fmu_description, controller, controller_values, trajectory, scenario, nominal,
                        parameters, master, outcome, errors, recorder, started)
+    verdict = health.verdict(start_hint) if health is not None and outcome.steps else None
+    _record_health(summary, verdict, design, warnings, outcome)
     if tool_point is not None:
         summary.update(tool_point.summary())
     summary.update(extra_summary or {})
@@ -448,6 +466,36 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     if config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None:
         _plot(report)
     return report
+
+
+def _command_limits(controller, nominal: NominalPlant) -> dict[str, float | None]:
+    """The command limit per axis [V]: the controller's own (``u_max_x``, ``u_max_y``), else the nominal model's."""
+    return {axis: getattr(controller, f"u_max_{axis}", getattr(nominal, axis).u_max) for axis in ("x", "y")}
+
+
+def _design_check(controller, nominal: NominalPlant) -> dict[str, Any] | None:
+    """Stability and margins of the preset's loops on its nominal model (:mod:`cosim.control.analyze.margins`);
+    ``None`` in open loop or for a controller that does not describe its loop."""
+    if controller is None:
+        return None
+    from cosim.control.analyze.margins import design_check
+
+    return design_check(controller, nominal)
+
+
+def _record_health(summary: dict[str, Any], verdict: dict[str, Any] | None, design: dict[str, Any] | None,
+                   warnings: list[str], outcome: RunOutcome) -> None:
+    """Put the design check, the run's health and every warning into ``summary``; a run that ended but diverged
+    or saturated gets that status and exit code 15 (its error message says why)."""
+    summary["design_check"] = design
+    summary["health"] = verdict
+    said_after = list(verdict["warnings"]) if verdict else []
+    for message in said_after:
+        log.warning(message)
+    summary["warnings"] = [*warnings, *said_after]
+    if verdict is not None and outcome.error is None and verdict["status"] in UNHEALTHY_STATUSES:
+        summary.update(status=verdict["status"], exit_code=UnhealthyRun.exit_code,
+                       error=f"the run {verdict['status']}: " + "; ".join(verdict["reasons"][:2]))
 
 
 def _run_plant_file(config: RunConfig, scenario) -> RunReport:
@@ -537,7 +585,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
             "sample_time_s": controller.sample_time_s, "parameters": controller_values,
             "signals": list(controller.signal_names)},
         "nominal_model": nominal.to_dict() if controller is not None else None,
-        "mechanics": nominal.mechanics.to_table() if controller is not None else None,
+        "mechanics": getattr(controller, "mechanics", nominal.mechanics).to_table() if controller is not None else None,
         "identified": None if config.identified is None else str(config.identified),
         "trajectory": None if trajectory is None else trajectory.describe(),
         "scenario": {**scenario.describe(), "plant_values": scenario.plant_parameters(nominal)},

@@ -251,3 +251,42 @@ class ProgressBar(Observer):
     def finish(self, outcome: RunOutcome) -> None:
         if self._bar is not None:
             self._bar.close()
+
+
+class HealthObserver(Observer):
+    """Feeds a closed-loop run to :class:`cosim.metrics.health.HealthMonitor` (saturation, peak error,
+    divergence, oscillation); :meth:`verdict` gives its judgement for ``summary.json``.
+
+    Parameters
+    ----------
+    step_s : float
+        Communication step [s].
+    u_max : dict
+        The controller's command limit per axis [V] (``None``: unknown, no saturation figure).
+    """
+
+    _COLUMNS = ("time", "x_ref", "y_ref", "error_x", "error_y")
+
+    def __init__(self, step_s: float, u_max: dict[str, float | None]) -> None:
+        self.step_s = step_s
+        self.u_max = u_max
+        self.monitor = None
+
+    def start(self, columns: Sequence[str], total_steps: int) -> None:
+        from cosim.metrics.health import HealthMonitor
+
+        names = list(columns)
+        self.monitor = HealthMonitor(self.step_s, total_steps + 1, self.u_max)
+        self._index = [names.index(n) for n in self._COLUMNS]
+        self._commands = [names.index(n) if n in names else None for n in ("u_x", "u_y")]
+        self._contour = names.index("contour_error") if "contour_error" in names else None
+
+    def chunk(self, rows: np.ndarray) -> None:
+        t, x_ref, y_ref, e_x, e_y = (rows[:, k] for k in self._index)
+        u_x, u_y = (None if k is None else rows[:, k] for k in self._commands)
+        contour = None if self._contour is None else rows[:, self._contour]
+        self.monitor.add(t, x_ref, y_ref, e_x, e_y, u_x, u_y, contour)
+
+    def verdict(self, start_hint: str = "") -> dict | None:
+        """The monitor's verdict (:meth:`cosim.metrics.health.HealthMonitor.verdict`); ``None`` before the run."""
+        return None if self.monitor is None else self.monitor.verdict(start_hint)

@@ -116,10 +116,24 @@ def zoh_plant(axis: NominalAxis, sample_time_s: float) -> tuple[np.ndarray, np.n
 
 @functools.lru_cache(maxsize=4096)
 def _zoh_plant(J: float, B: float, gain: float, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    from scipy import signal
+    """The exact ZOH transform of ``gain / (s (J s + B))``, in closed form (no scipy: a run checks its loop).
 
-    num_z, den_z, _ = signal.cont2discrete(([gain], [J, B, 0.0]), sample_time_s, method="zoh")
-    return np.trim_zeros(np.atleast_1d(np.squeeze(num_z)), "f"), np.atleast_1d(np.squeeze(den_z))
+    With ``x = B T / J`` and ``p = exp(-x)``: ``num = gain J / B^2 [f1(x), f2(x)]``, ``den = [1, -(1 + p), p]``,
+    ``f1 = x - 1 + p`` and ``f2 = 1 - (1 + x) p``; both are summed as series for small ``x`` (and B = 0).
+    """
+    x = B * sample_time_s / J
+    p = math.exp(-x)
+    if x < 0.05:  # f1 / x^2 = sum (-x)^(n-2) / n!, f2 / x^2 = sum (n - 1) (-x)^(n-2) / n!, n >= 2
+        f1 = f2 = 0.0
+        for n in range(2, 20):
+            term = x ** (n - 2) / math.factorial(n) * (-1.0) ** n
+            f1 += term
+            f2 += (n - 1) * term
+        scale = gain * sample_time_s ** 2 / J  # gain J / B^2 * x^2
+    else:
+        f1, f2 = x - 1.0 + p, 1.0 - (1.0 + x) * p
+        scale = gain * J / (B * B)
+    return np.array([scale * f1, scale * f2]), np.array([1.0, -(1.0 + p), p])
 
 
 def discrete_loop(controller: Any, axis_name: str, plant_axis: NominalAxis, *, across_path: bool = False,
