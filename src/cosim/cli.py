@@ -154,7 +154,7 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or start value "
                                                                            "(repeatable), e.g. nonlinear=false")
     p.add_argument("--controller-param", action="append", metavar="NAME=VALUE",
-                   help="controller gain or filter parameter (repeatable), e.g. tau_s=0.002")
+                   help="controller gain or filter parameter (repeatable), e.g. tau_s=0.01")
     p.add_argument("--nominal", action="append", metavar="NAME=VALUE",
                    help="controller nominal model (J_x, B_x, K_x, ..., lead_mm_per_rev) and known mechanics "
                         "([mechanics] keys, e.g. coulomb_friction_x_N=40)")
@@ -218,6 +218,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         else:
             kept = f"no step was recorded; {report.out / 'summary.json'} says why"
         print(f"cosim: {kept}", file=sys.stderr)
+    elif report.exit_code:  # ended, but diverged or saturated (docs/run-health.md)
+        print(f"cosim: error: {s['error']}; all its files are in {report.out}", file=sys.stderr)
     return report.exit_code
 
 

@@ -24,7 +24,7 @@ from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.plants.bundled_files import bundled_fmu
 from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, NpyRecorder,
-                                     ProgressBar, ToolPointErrorObserver)
+                                     ProgressBar, ToolPointErrorObserver, path_size_m)
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 from cosim.master import native_exit
@@ -323,9 +323,15 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
             plant = IsolatedPlant(archive, inputs=inputs, outputs=None, timeout_s=config.timeout_s)
         else:
             plant = cache.slave(archive, inputs) if cache else FmuSlave(archive, inputs=inputs, outputs=None)
+        start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
+                      f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
+                      "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
+        source = (f"the FMU {archive.path.name} (no description of it was found and no --identified was given)"
+                  if described_by is None and config.identified is None else f"the FMU {archive.path.name}")
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
-                        extra_summary={"plant_description": None if described_by is None else str(described_by)})
+                        extra_summary={"plant_description": None if described_by is None else str(described_by)},
+                        notes=_mechanics_note(controller, nominal, source), start_hint=start_hint)
 
 
 def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, Path | None]:
@@ -414,11 +420,12 @@ def _stop_time_s(config: RunConfig, trajectory=None, default_experiment=None) ->
 
 
 def _execute(config, plant, fmu_description, controller, trajectory, scenario, nominal, parameters, manipulators,
-             signals, initial_inputs, stop, extra_summary=None, notices=(), start_hint="") -> RunReport:
+             signals, initial_inputs, stop, extra_summary=None, notes=(), start_hint="") -> RunReport:
     """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs).
 
-    ``notices`` are said before the run (one console line each) and recorded; ``start_hint`` tells a run whose
-    plant starts away from the reference how to fix it (the start mapping).
+    ``notes`` (what the run uses that the user should know) are said before the run, one console line each,
+    and recorded as ``notes``; ``start_hint`` tells a run whose plant starts away from the reference how to fix
+    it (the start mapping).
     """
     _check_steps(config, steps_in(stop, config.step_s))
     out = Path(config.out)
@@ -428,7 +435,8 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     observers = [recorder]
     errors = ErrorObserver(trajectory) if trajectory is not None else None
     tool_point = ToolPointErrorObserver(trajectory) if trajectory is not None else None
-    health = HealthObserver(config.step_s, _command_limits(controller, nominal)) if controller is not None else None
+    health = (HealthObserver(config.step_s, _command_limits(controller, nominal), path_size_m(trajectory))
+              if controller is not None and trajectory is not None else None)
     if errors is not None:
         observers += [errors, tool_point]
     if health is not None:
@@ -436,8 +444,8 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     if config.progress:
         observers.append(ProgressBar())
     design = _design_check(controller, nominal)
-    warnings = [*notices, *(design["warnings"] if design else ())]
-    for message in warnings:
+    warnings = list(design["warnings"]) if design else []
+    for message in [*notes, *warnings]:
         log.warning(message)
     master = Master(plant, config.step_s, stop, controller=controller, trajectory=trajectory,
                     manipulators=manipulators, observers=observers, signals=signals,
@@ -456,6 +464,7 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
                        parameters, master, outcome, errors, recorder, started)
     verdict = health.verdict(start_hint) if health is not None and outcome.steps else None
     _record_health(summary, verdict, design, warnings, outcome)
+    summary["notes"] = list(notes)
     if tool_point is not None:
         summary.update(tool_point.summary())
     summary.update(extra_summary or {})
@@ -466,6 +475,15 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     if config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None:
         _plot(report)
     return report
+
+
+def _mechanics_note(controller, nominal: NominalPlant, source: str) -> list[str]:
+    """One sentence when the controller runs with no mechanics known (friction, backlash, screw): correct when
+    nothing is known of the plant, but the user should know that every compensation that needs them is off."""
+    if controller is None or any(getattr(nominal.mechanics, axis).known() for axis in ("x", "y")):
+        return []
+    return [f"no mechanics are known for {source}: every compensation that needs friction, backlash or screw "
+            "figures is off (state them in a plant file's [mechanics] or with --nominal, or use --identified)"]
 
 
 def _command_limits(controller, nominal: NominalPlant) -> dict[str, float | None]:
@@ -528,12 +546,18 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
                 manipulators.append(InputTable.from_csv(config.input_csv))
             stop = _stop_time_s(config, default_experiment=description.fmus[0].archive.model_description
                                 .defaultExperiment)
+        held = description.held_inputs(config.params)
         parameters = description.start_parameters(start_point, scenario.plant_parameters(nominal), config.params)
         plant = description.build_plant(isolate=config.isolate, timeout_s=config.timeout_s)
-        initial_inputs = {name: description.start_value(name) for name in plant.input_names}
+        initial_inputs = {name: held.get(name, description.start_value(name)) for name in plant.input_names}
+        start_hint = ("" if description.starts else
+                      f"; {description.path.name} maps no start position: add x0 and y0 to its [signals] (the FMU "
+                      "parameters of the initial table position), so that the plant starts where the reference does")
         return _execute(config, plant, description.fmus[0].archive.describe(), controller, trajectory, scenario,
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
-                        extra_summary={"plant": description.describe(), "plant_description": str(description.path)})
+                        extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
+                        notes=_mechanics_note(controller, nominal, f"the plant file {description.path.name}"),
+                        start_hint=start_hint)
 
 
 def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | None) -> NominalPlant:

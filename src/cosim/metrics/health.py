@@ -38,6 +38,8 @@ ENVELOPE_BINS = 1024
 GROWTH_WINDOW_FRACTION = 1.0 / 3.0
 #: Exponential growth rate of the error envelope from which the error is said to grow [1/s].
 GROWTH_RATE_1_S = 1.0
+#: The reference speed is floored at this fraction of its peak when it normalises the error's growth.
+SPEED_FLOOR_FRACTION = 0.01
 #: Growth over the fit window, and final envelope as a fraction of the path size, from which a growing
 #: error means divergence (status ``diverged``).
 DIVERGED_GROWTH_FACTOR = 10.0
@@ -85,18 +87,30 @@ class _Envelope:
             if value > self.peaks[k]:
                 self.peaks[k] = float(value)
 
-    def growth(self) -> tuple[float, float, float]:
-        """(growth rate [1/s], growth factor over the fit window, last bin's peak) of ``log(peak)`` fitted
-        over the last :data:`GROWTH_WINDOW_FRACTION` of the bins; NaN with fewer than four bins."""
+    def growth(self, speed: "_Envelope | None" = None) -> tuple[float, float, float]:
+        """(growth rate [1/s], growth factor over the fit window, last bin's peak) of the error envelope fitted
+        over the last :data:`GROWTH_WINDOW_FRACTION` of the bins; NaN with fewer than four bins.
+
+        With ``speed`` (the reference speed's envelope, binned alike) the envelope is divided by the reference
+        speed plus :data:`SPEED_FLOOR_FRACTION` of its peak: an error that grows only as fast as the motion
+        (a loop's lag while the feed ramps up) does not count as growth.
+        """
         peaks = np.asarray(self.peaks[:-1] if len(self.peaks) > 4 else self.peaks)  # the last bin may be partial
-        n = max(4, int(math.ceil(len(peaks) * GROWTH_WINDOW_FRACTION)))
         if len(peaks) < 4:
             return math.nan, math.nan, float(peaks[-1]) if len(peaks) else math.nan
-        window = peaks[-n:]
-        floor = max(float(np.max(peaks)) * 1e-9, 1e-15)
+        shape = peaks.copy()
+        if speed is not None:
+            v = np.zeros(len(peaks))
+            known = np.asarray(speed.peaks[:len(peaks)])
+            v[:known.size] = known
+            if v.max() > 0.0:
+                shape = peaks / (v + SPEED_FLOOR_FRACTION * v.max())
+        n = max(4, int(math.ceil(len(peaks) * GROWTH_WINDOW_FRACTION)))
+        window = shape[-n:]
+        floor = max(float(np.max(shape)) * 1e-9, 1e-300)
         t = (np.arange(window.size) + 0.5) * self.bin_s
         rate = float(np.polyfit(t, np.log(np.maximum(window, floor)), 1)[0])
-        return rate, math.exp(rate * self.bin_s * (window.size - 1)), float(window[-1])
+        return rate, math.exp(rate * self.bin_s * (window.size - 1)), float(peaks[-1])
 
 
 class _Spectrum:
@@ -149,11 +163,18 @@ class HealthMonitor:
     u_max : dict
         Command limit per axis [V] (``{"x": 10.0, "y": 10.0}``); an axis without one (``None``) gets no
         saturation figure.
+    path_size_m : float or None
+        The size of the whole path [m] (the larger side of its bounding box); ``None``: the extent of the
+        reference streamed (a run that ends early then sees only the part it ran).
     """
 
-    def __init__(self, step_s: float, total_samples: int, u_max: dict[str, float | None]) -> None:
+    def __init__(self, step_s: float, total_samples: int, u_max: dict[str, float | None],
+                 path_size_m: float | None = None) -> None:
         self.step_s = float(step_s)
         self.u_max = dict(u_max)
+        self.given_path_size_m = path_size_m
+        self._speed = _Envelope()
+        self._last_ref: tuple[float, float] | None = None
         segment = int(min(SPECTRUM_MAX_SAMPLES, max(16, min(total_samples, round(SPECTRUM_SEGMENT_S / step_s)))))
         self._axes = {a: _AxisState() for a in AXES}
         self._envelope = {a: _Envelope() for a in AXES}
@@ -202,6 +223,12 @@ class HealthMonitor:
             self._envelope[axis].add(t, np.abs(err))
             self._error_spectrum[axis].add(err)
             self._reference_spectrum[axis].add(ref)
+        if t.size:
+            before = self._last_ref or (float(refs[0][0]), float(refs[1][0]))  # speed 0 at the first sample
+            xr = np.concatenate(([before[0]], refs[0]))
+            yr = np.concatenate(([before[1]], refs[1]))
+            self._speed.add(t, np.hypot(np.diff(xr), np.diff(yr)) / self.step_s)  # binned as the errors are
+            self._last_ref = (float(refs[0][-1]), float(refs[1][-1]))
         if t.size and self.start_offset_m is None:
             self.start_offset_m = float(math.hypot(errors[0][0], errors[1][0]))
         if t.size:
@@ -217,7 +244,7 @@ class HealthMonitor:
         """The larger side of the reference's bounding box [m] (at least :data:`PATH_SIZE_FLOOR_M`)."""
         extent = self._ref_max - self._ref_min
         size = float(np.max(extent)) if np.all(np.isfinite(extent)) else 0.0
-        return max(size, PATH_SIZE_FLOOR_M)
+        return max(size, self.given_path_size_m or 0.0, PATH_SIZE_FLOOR_M)
 
     def _oscillation(self, axis: str) -> dict[str, float] | None:
         """The strongest spectral line of the error that the reference lacks, if it stands out."""
@@ -262,7 +289,7 @@ class HealthMonitor:
             state = self._axes[axis]
             limit = self.u_max.get(axis)
             fraction = state.at_limit / state.samples if (limit and state.samples) else None
-            rate, factor, last = self._envelope[axis].growth()
+            rate, factor, last = self._envelope[axis].growth(self._speed)
             oscillation = self._oscillation(axis)
             axes[axis] = {
                 "command_limit_V": limit, "saturation_fraction": fraction,

@@ -253,6 +253,13 @@ class ProgressBar(Observer):
             self._bar.close()
 
 
+def path_size_m(trajectory: Trajectory, samples: int = 4001) -> float:
+    """The larger side of the bounding box of ``trajectory``'s reference over one pass [m] (sampled)."""
+    t = np.linspace(0.0, max(trajectory.motion_end_s, 0.0), samples)
+    ref = trajectory.sample(t)
+    return float(max(np.ptp(ref.x), np.ptp(ref.y)))
+
+
 class HealthObserver(Observer):
     """Feeds a closed-loop run to :class:`cosim.metrics.health.HealthMonitor` (saturation, peak error,
     divergence, oscillation); :meth:`verdict` gives its judgement for ``summary.json``.
@@ -263,20 +270,23 @@ class HealthObserver(Observer):
         Communication step [s].
     u_max : dict
         The controller's command limit per axis [V] (``None``: unknown, no saturation figure).
+    path_size_m : float or None
+        The size of the whole path [m] (:func:`path_size_m`).
     """
 
     _COLUMNS = ("time", "x_ref", "y_ref", "error_x", "error_y")
 
-    def __init__(self, step_s: float, u_max: dict[str, float | None]) -> None:
+    def __init__(self, step_s: float, u_max: dict[str, float | None], path_size_m: float | None = None) -> None:
         self.step_s = step_s
         self.u_max = u_max
+        self.path_size_m = path_size_m
         self.monitor = None
 
     def start(self, columns: Sequence[str], total_steps: int) -> None:
         from cosim.metrics.health import HealthMonitor
 
         names = list(columns)
-        self.monitor = HealthMonitor(self.step_s, total_steps + 1, self.u_max)
+        self.monitor = HealthMonitor(self.step_s, total_steps + 1, self.u_max, self.path_size_m)
         self._index = [names.index(n) for n in self._COLUMNS]
         self._commands = [names.index(n) if n in names else None for n in ("u_x", "u_y")]
         self._contour = names.index("contour_error") if "contour_error" in names else None

@@ -117,11 +117,20 @@ class CircularTest:
                 f"accel={self.accel_m_s2!r},dwell={self.dwell_s!r}"
                 + ("" if self.jerk_m_s3 is None else f",jerk={self.jerk_m_s3!r}".replace("'", "")))
 
+    @property
+    def jerk_used_m_s3(self) -> float | None:
+        """The jerk limit the runs use [m/s^3]: the one given, else the trajectories' default; ``None``: none."""
+        from cosim.trajectories.shapes import DEFAULT_JERK_M_S3
+
+        if self.jerk_m_s3 is None:
+            return DEFAULT_JERK_M_S3
+        return None if isinstance(self.jerk_m_s3, str) else float(self.jerk_m_s3)
+
     def describe(self) -> dict:
         return {"standard": "ISO 230-4 circular test", "plane": "XY (G17)", "radius_mm": self.radius_m * 1e3,
                 "centre_mm": [c * 1e3 for c in self.centre_m], "feed_mm_s": self.feed_m_s * 1e3,
                 "feed_mm_min": self.feed_m_s * 6e4, "accel_m_s2": self.accel_m_s2,
-                "jerk_m_s3": self.jerk_m_s3,
+                "jerk_m_s3": self.jerk_used_m_s3,
                 "start_angle_deg": self.start_angle_deg, "run_in_deg": self.run_in_deg,
                 "revolutions": self.revolutions, "directions": list(self.directions), "dwell_s": self.dwell_s}
 

@@ -134,7 +134,7 @@ class PlantDescription:
     def parameter_values(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The value of every FMU parameter for a run: ``--param`` ``overrides``, else the file's, else the
         start value; by ``fmu.variable`` and, where only one FMU has it, by bare name."""
-        given = {self.qualify(k): v for k, v in (overrides or {}).items()}
+        given = {self.qualify(k): v for k, v in (overrides or {}).items() if k not in self.inputs}
         values: dict[str, Any] = {}
         owners: dict[str, int] = {}
         for unit in self.fmus:
@@ -198,8 +198,46 @@ class PlantDescription:
                                   f"Add e.g. {self._nominal_label(name)} = {{ fmu = \"...\", variable = \"...\" }}.")
             values[f"{route.fmu}.{route.variable}"] = route.affine(float(value))
         for key, value in (overrides or {}).items():
-            values[self.qualify(key)] = value
+            if key not in self.inputs:  # a load signal is held by the run (held_inputs), not set as a parameter
+                values[self.qualify(key)] = value
         return values
+
+    def driven_inputs(self) -> dict[str, str]:
+        """FMU input -> the ``[signals]`` signal that drives it every step, by ``fmu.variable`` and, where only
+        one FMU has the variable, by bare name (the names ``--param`` accepts)."""
+        driven: dict[str, str] = {}
+        for signal, route in self.inputs.items():
+            driven[f"{route.fmu}.{route.variable}"] = signal
+            if sum(route.variable in u.archive.variables for u in self.fmus) == 1:
+                driven[route.variable] = signal
+        return driven
+
+    def held_inputs(self, overrides: Mapping[str, Any] | None) -> dict[str, float]:
+        """The ``--param`` values given to a load signal (``d_x = 0.5``: a constant load [N m or N], in place
+        of the scenario's), by signal; :class:`ConfigError` for a ``--param`` on an FMU input that
+        ``[signals]`` drives (the run would overwrite it every step) or on a command signal."""
+        from cosim.plants.plantfile.routes import signal_unit
+
+        held: dict[str, float] = {}
+        driven = self.driven_inputs()
+        for key, value in (overrides or {}).items():
+            signal = key if key in self.inputs else driven.get(key)
+            if signal is None:
+                continue
+            unit = signal_unit(signal, self.nominal_kind)
+            if signal.startswith("u_"):
+                raise ConfigError(f"--param {key}: the controller drives {signal} (the FMU input "
+                                  f"{self.inputs[signal].fmu}.{self.inputs[signal].variable}) every step; to set "
+                                  "the command yourself run open loop (--controller none) with --input")
+            if key != signal:
+                raise ConfigError(f"--param {key}: {key} is the FMU input that [signals] maps to {signal} in "
+                                  f"{self.path.name}, so the run sets it from {signal} every step and the value "
+                                  f"would be lost; load it with --param {signal}=VALUE (a constant load in {unit}, "
+                                  "converted as [signals] says) or with a scenario (--scenario dc_disturbance)")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"--param {key}: the load {signal} must be a number of {unit}, got {value!r}")
+            held[signal] = float(value)
+        return held
 
     def qualify(self, key: str) -> str:
         """``fmu.variable`` for a ``--param`` name; :class:`VariableError` if no or several FMUs have it."""

@@ -11,7 +11,7 @@ from cosim.plants.plantfile.variables import (check_causality, check_same_dimens
                                               read_gain)
 from cosim.plants.units import DIMENSIONLESS, Affine, Unit, parse_unit
 
-_ROUTE_KEYS = {"fmu", "variable", "gain", "gain_unit", "scale", "sign", "unit"}
+_ROUTE_KEYS = {"fmu", "variable", "gain", "gain_unit", "scale", "sign", "unit", "unit_override"}
 
 
 class Feeds:
@@ -129,7 +129,12 @@ def read_route(source: PlantSource, units: Mapping[str, FmuUnit], feeds: Feeds, 
     purpose = {"input": "input", "output": "output", "start": "parameter"}[direction]
     var = find_variable(archive, spec.get("variable"), here, purpose)
     check_causality(var, archive, here, direction)
-    to_si_map, declared = raw_to_si(archive, var, here, spec.get("scale"), spec.get("unit"))
+    on_purpose = spec.get("unit_override", False)
+    if not isinstance(on_purpose, bool):
+        raise ConfigError(f"{here}: unit_override must be true or false, got {on_purpose!r}")
+    if on_purpose and spec.get("unit") is None:
+        raise ConfigError(f"{here}: unit_override = true needs the unit it puts in place of the FMU's (unit = \"...\")")
+    to_si_map, declared = raw_to_si(archive, var, here, spec.get("scale"), spec.get("unit"), unit_override=on_purpose)
     gain, gain_unit = read_gain(spec, here)
     if declared is not None:
         with_gain = f" times gain_unit {gain_unit.name}" if gain_unit is not DIMENSIONLESS else ""

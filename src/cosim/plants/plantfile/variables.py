@@ -5,6 +5,7 @@ Every function takes ``here``, the ``FILE:LINE: [table] key`` prefix of its mess
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
 from cosim.errors import ConfigError, VariableError
@@ -79,10 +80,22 @@ def unit_name(var) -> str | None:
     return var.unit or None
 
 
-def declared_unit(archive: FmuArchive, var, here: str, override: Any) -> Unit | None:
-    """The unit of ``var``: the plant file's ``unit`` override, else the FMU's declared one, else ``None``."""
+def declared_unit(archive: FmuArchive, var, here: str, override: Any, on_purpose: bool = False) -> Unit | None:
+    """The unit of ``var``: the plant file's ``unit`` override, else the FMU's declared one, else ``None``.
+
+    An override that contradicts a unit the FMU declares and defines (another dimension, factor or offset) is
+    refused unless ``on_purpose`` (the plant file's ``unit_override = true``): a wrong one is a silent scale error.
+    """
     if override is not None:
-        return read_unit(override, here)
+        stated = read_unit(override, here)
+        name = unit_name(var)
+        defined = units_of(archive).get(name) if name else None
+        if defined is not None and not on_purpose and not _same_unit(stated, defined):
+            raise ConfigError(f"{here}: unit = \"{stated.name}\" contradicts the unit {archive.path.name} declares "
+                              f"for {var.name!r}: {defined.describe()} (1 {name} = {defined.factor:g} SI, "
+                              f"1 {stated.name} = {stated.factor:g} SI). Remove unit (cosim converts the declared "
+                              "unit itself), or, if the FMU's declaration is wrong, say so with unit_override = true")
+        return stated
     name = unit_name(var)
     if not name:
         return None
@@ -95,20 +108,26 @@ def declared_unit(archive: FmuArchive, var, here: str, override: Any) -> Unit | 
     return defined
 
 
+def _same_unit(a: Unit, b: Unit) -> bool:
+    """Whether two units convert to SI alike (same dimension, factor and offset)."""
+    return (a.same_dimension(b) and math.isclose(a.factor, b.factor, rel_tol=1e-9)
+            and math.isclose(a.offset, b.offset, rel_tol=1e-9, abs_tol=1e-12))
+
+
 def is_relative(var) -> bool:
     """Whether ``var`` is a ``relativeQuantity`` (a difference: unit offsets do not apply)."""
     return var.relative_quantity
 
 
 def raw_to_si(archive: FmuArchive, var, here: str, scale: Any, unit: Any,
-              keys: tuple[str, str] = ("scale", "unit")) -> tuple[Affine, Unit | None]:
+              keys: tuple[str, str] = ("scale", "unit"), unit_override: bool = False) -> tuple[Affine, Unit | None]:
     """Raw FMU value -> SI value of ``var``, and its unit (``None``: undeclared, scaled by hand).
 
     ``scale`` and ``unit`` are what the plant file states for this variable, under the key names
-    ``keys`` (for messages).
+    ``keys`` (for messages); ``unit_override`` lets ``unit`` contradict the FMU's declared unit.
     """
     scale_key, unit_key = keys
-    declared = declared_unit(archive, var, here, unit)
+    declared = declared_unit(archive, var, here, unit, unit_override)
     if declared is None:
         if scale is None:
             raise ConfigError(f"{here}: {archive.path.name}'s variable {var.name!r} declares no unit, so cosim "

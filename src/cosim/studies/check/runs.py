@@ -56,6 +56,11 @@ class CaseResult:
         Time the case took [s].
     description : str
         The case's description.
+    run_status : str or None
+        The run's ``summary.json`` status (``completed``, ``diverged``, ``saturated``, ``failed``); ``None``
+        before it ran.
+    warnings : list of str
+        The run's warnings (docs/run-health.md).
     """
 
     name: str
@@ -69,6 +74,8 @@ class CaseResult:
     golden_updated: str | None = None
     wall_time_s: float = 0.0
     description: str = ""
+    run_status: str | None = None
+    warnings: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def passed(self) -> bool:
@@ -77,6 +84,7 @@ class CaseResult:
     def failure_messages(self) -> list[str]:
         """One line per failure, with the worst points of the failed metrics."""
         lines = [] if self.error is None else [self.error]
+        lines += [f"warning: {w}" for w in self.warnings if w != self.error]
         lines += [r.message for r in self.limits if not r.passed]
         lines += [w.describe() for w in self.worst_points]
         lines += [r.message for r in self.golden if not r.passed]
@@ -111,8 +119,12 @@ def run_case(case: Case, out_root: str | Path, update: bool = False) -> CaseResu
             return result
         report = run(RunConfig(**case.run, out=out, plot=False, progress=False))
         summary = report.summary
+        result.run_status, result.warnings = summary.get("status"), list(summary.get("warnings") or ())
         if report.outcome.error is not None:
             result.error = f"the run failed: {report.outcome.error}"
+            return result
+        if report.exit_code != 0:  # it ended, but diverged or saturated: its figures mean nothing
+            result.error = summary.get("error") or f"the run {result.run_status}"
             return result
         result.limits = check_limits(summary, case.limits)
         columns = read_timeseries(out / "timeseries.csv")

@@ -50,7 +50,7 @@ def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: i
                                                 timeseries_format=fmt))
                 for k, values in enumerate(points)]
         names = list(points[0])
-        columns = ["index", *names, "status", "error", *METRICS, "run_wall_s"]
+        columns = ["index", *names, "status", "error", "warnings", *METRICS, "run_wall_s"]
         state = {"status": "running", "points": len(points), "finished": 0, "failed": 0,
                  "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "pid": os.getpid(), "swept": names,
                  "timeout_s": timeout_s, "table": "sweep.csv"}

@@ -140,6 +140,8 @@ def apply_point(base: "RunConfig", values: dict[str, Any], out: Path,
             changes["scenario"] = str(value)
         else:
             prefix, key = name.split(".", 1)
+            if prefix == "plant" and plant_model is not None and key in plant_model.refused:
+                raise ConfigError(f"--grid {name}: {plant_model.refused[key]}")
             {"plant": params, "controller": cparams, "nominal": nominal}[prefix][key] = value
     return dataclasses.replace(base, params=params, controller_params=cparams, nominal=nominal, **changes)
 
@@ -157,11 +159,15 @@ class PlantModel:
         gain, offset) from the SI value to the FMU's.
     path : Path
         The plant file.
+    refused : dict
+        ``plant.NAME`` names a sweep may not set (FMU inputs that ``[signals]`` drives every step, the commands)
+        -> why, and how to load the axis instead.
     """
 
     nominal: Any
     routes: dict[str, tuple[str, float, float]]
     path: Path
+    refused: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def fmu_values(self, name: str, value: float) -> dict[str, float]:
         """``{"fmu.variable": FMU value}`` of model parameter ``name`` at ``value`` (SI)."""
@@ -180,4 +186,10 @@ def plant_model(path: Path) -> PlantModel:
     with load_plant_file(path) as description:
         routes = {name: (f"{r.fmu}.{r.variable}", r.affine.gain, r.affine.offset)
                   for name, r in description.model_parameters.items()}
-        return PlantModel(description.nominal, routes, Path(path))
+        refused = {}
+        for key in [*description.driven_inputs(), *description.inputs]:
+            try:
+                description.held_inputs({key: 0.0})
+            except ConfigError as exc:
+                refused[key] = str(exc).removeprefix(f"--param {key}: ")
+        return PlantModel(description.nominal, routes, Path(path), refused)

@@ -30,6 +30,7 @@ def _run_point(job: tuple[int, dict[str, Any], "RunConfig"]) -> dict[str, Any]:
         summary = report.summary
         row["status"] = summary["status"]
         row["error"] = summary.get("error") or ""
+        row["warnings"] = "; ".join(summary.get("warnings") or ())
         for key in METRICS:
             row[key] = summary.get(key)
         trajectory = summary.get("trajectory") or {}
