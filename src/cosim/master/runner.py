@@ -326,12 +326,12 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
         start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
                       f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
                       "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
-        source = (f"the FMU {archive.path.name} (no description of it was found and no --identified was given)"
-                  if described_by is None and config.identified is None else f"the FMU {archive.path.name}")
+        unknown = described_by is None and config.identified is None
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant_description": None if described_by is None else str(described_by)},
-                        notes=_mechanics_note(controller, nominal, source), start_hint=start_hint)
+                        notes=_mechanics_note(controller, nominal, unknown, f"the FMU {archive.path.name} (no "
+                                              "description of it was found)"), start_hint=start_hint)
 
 
 def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, Path | None]:
@@ -477,10 +477,12 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     return report
 
 
-def _mechanics_note(controller, nominal: NominalPlant, source: str) -> list[str]:
-    """One sentence when the controller runs with no mechanics known (friction, backlash, screw): correct when
-    nothing is known of the plant, but the user should know that every compensation that needs them is off."""
-    if controller is None or any(getattr(nominal.mechanics, axis).known() for axis in ("x", "y")):
+def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source: str) -> list[str]:
+    """One sentence when the controller runs on an ``undescribed`` plant with no mechanics known (friction,
+    backlash, screw): correct when nothing is known of the plant, but the user should know that every
+    compensation that needs them is off."""
+    if (controller is None or not undescribed
+            or any(getattr(nominal.mechanics, axis).known() for axis in ("x", "y"))):
         return []
     return [f"no mechanics are known for {source}: every compensation that needs friction, backlash or screw "
             "figures is off (state them in a plant file's [mechanics] or with --nominal, or use --identified)"]
@@ -556,7 +558,9 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
         return _execute(config, plant, description.fmus[0].archive.describe(), controller, trajectory, scenario,
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
-                        notes=_mechanics_note(controller, nominal, f"the plant file {description.path.name}"),
+                        notes=_mechanics_note(controller, nominal,
+                                              not description.mechanics_groups and config.identified is None,
+                                              f"the plant file {description.path.name} (it has no [mechanics])"),
                         start_hint=start_hint)
 
 

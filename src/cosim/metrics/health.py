@@ -22,7 +22,7 @@ SATURATION_WARN_FRACTION = 0.02
 #: Fraction of the samples at the command limit from which the loop is not in control (status ``saturated``).
 SATURATED_FRACTION = 0.5
 #: Peak exact contour error, as a fraction of the path size, from which a run gets a warning.
-CONTOUR_WARN_FRACTION = 0.05
+CONTOUR_WARN_FRACTION = 0.2
 #: Peak exact contour error, as a fraction of the path size, from which the run left any sane bound
 #: (status ``diverged``): the table is further from the path than the path is large.
 DIVERGED_CONTOUR_FRACTION = 1.0
@@ -34,7 +34,7 @@ PATH_SIZE_FLOOR_M = 1e-3
 #: Width of the first error-envelope bins [s]; bins are merged in pairs to keep at most ENVELOPE_BINS.
 ENVELOPE_BIN_S = 0.02
 ENVELOPE_BINS = 1024
-#: The error envelope's growth is fitted over this last fraction of the run.
+#: The tracking error envelope's growth is fitted over this last fraction of the run.
 GROWTH_WINDOW_FRACTION = 1.0 / 3.0
 #: Exponential growth rate of the error envelope from which the error is said to grow [1/s].
 GROWTH_RATE_1_S = 1.0
@@ -53,6 +53,16 @@ SPECTRUM_MAX_SAMPLES = 1 << 16
 OSCILLATION_PROMINENCE = 20.0
 OSCILLATION_REFERENCE_RATIO = 10.0
 OSCILLATION_RMS_FRACTION = 0.05
+#: ... and at least this many steps of the position measurement's resolution (seen in the data as its smallest
+#: change): a limit cycle of one or two encoder counts is quantisation, not a resonance.
+OSCILLATION_MIN_COUNTS = 2.0
+#: Changes of the measured position smaller than this fraction of the path size are rounding, not resolution.
+RESOLUTION_FLOOR_FRACTION = 1e-9
+#: ... and at least OSCILLATION_SHARPNESS times the spectrum at OSCILLATION_FLANK of its frequency (at least
+#: three lines) on either side: a narrow line is a lightly damped or sustained oscillation, a wide hump the
+#: transient of a well-damped loop (for a resonance at f, roughly damping ratio below 0.1).
+OSCILLATION_SHARPNESS = 4.0
+OSCILLATION_FLANK = 0.25
 #: Lowest frequency looked at, in frequency bins (the lowest bins hold the run's trend).
 OSCILLATION_FIRST_BIN = 3
 
@@ -91,26 +101,29 @@ class _Envelope:
         """(growth rate [1/s], growth factor over the fit window, last bin's peak) of the error envelope fitted
         over the last :data:`GROWTH_WINDOW_FRACTION` of the bins; NaN with fewer than four bins.
 
-        With ``speed`` (the reference speed's envelope, binned alike) the envelope is divided by the reference
-        speed plus :data:`SPEED_FLOOR_FRACTION` of its peak: an error that grows only as fast as the motion
-        (a loop's lag while the feed ramps up) does not count as growth.
+        With ``speed`` (the reference speed's envelope, binned alike) the error must also grow against the
+        reference speed (plus :data:`SPEED_FLOOR_FRACTION` of its peak): an error that grows only as fast as
+        the motion (a loop's lag while the feed ramps up) is no divergence, nor one that stays while the
+        motion stops (a steady offset); the slower of the two rates is returned.
         """
         peaks = np.asarray(self.peaks[:-1] if len(self.peaks) > 4 else self.peaks)  # the last bin may be partial
         if len(peaks) < 4:
             return math.nan, math.nan, float(peaks[-1]) if len(peaks) else math.nan
-        shape = peaks.copy()
+        n = max(4, int(math.ceil(len(peaks) * GROWTH_WINDOW_FRACTION)))
+        rate = self._rate(peaks[-n:])
         if speed is not None:
             v = np.zeros(len(peaks))
             known = np.asarray(speed.peaks[:len(peaks)])
             v[:known.size] = known
-            if v.max() > 0.0:
-                shape = peaks / (v + SPEED_FLOOR_FRACTION * v.max())
-        n = max(4, int(math.ceil(len(peaks) * GROWTH_WINDOW_FRACTION)))
-        window = shape[-n:]
-        floor = max(float(np.max(shape)) * 1e-9, 1e-300)
+            if v.max() > 0.0:  # the slower of the two growths: both must grow
+                rate = min(rate, self._rate((peaks / (v + SPEED_FLOOR_FRACTION * v.max()))[-n:]))
+        return rate, math.exp(rate * self.bin_s * (n - 1)), float(peaks[-1])
+
+    def _rate(self, window: np.ndarray) -> float:
+        """Least-squares slope of ``log(window)`` against the bins' times [1/s]."""
+        floor = max(float(np.max(window)) * 1e-9, 1e-300)
         t = (np.arange(window.size) + 0.5) * self.bin_s
-        rate = float(np.polyfit(t, np.log(np.maximum(window, floor)), 1)[0])
-        return rate, math.exp(rate * self.bin_s * (window.size - 1)), float(peaks[-1])
+        return float(np.polyfit(t, np.log(np.maximum(window, floor)), 1)[0])
 
 
 class _Spectrum:
@@ -143,12 +156,24 @@ class _Spectrum:
         return np.sqrt(self.power / max(self.segments, 1))
 
 
+def _flanks(amplitude: np.ndarray) -> np.ndarray:
+    """The larger of the spectrum's values at ``k * (1 -+ OSCILLATION_FLANK)`` (at least three lines away) for
+    every line ``k`` (beyond the ends: the end value)."""
+    k = np.arange(amplitude.size)
+    offset = np.maximum(3, np.round(OSCILLATION_FLANK * k)).astype(int)
+    below = amplitude[np.clip(k - offset, 0, amplitude.size - 1)]
+    above = amplitude[np.clip(k + offset, 0, amplitude.size - 1)]
+    return np.maximum(below, above)
+
+
 @dataclasses.dataclass
 class _AxisState:
     at_limit: int = 0
     samples: int = 0
     sum_sq: float = 0.0
     peak_abs_m: float = 0.0
+    resolution_m: float = math.inf  # smallest change of the measured position seen
+    last_position_m: float | None = None
 
 
 class HealthMonitor:
@@ -177,7 +202,7 @@ class HealthMonitor:
         self._last_ref: tuple[float, float] | None = None
         segment = int(min(SPECTRUM_MAX_SAMPLES, max(16, min(total_samples, round(SPECTRUM_SEGMENT_S / step_s)))))
         self._axes = {a: _AxisState() for a in AXES}
-        self._envelope = {a: _Envelope() for a in AXES}
+        self._envelope = _Envelope()  # of the tracking error |(e_x, e_y)|: an axis's error crosses zero
         self._error_spectrum = {a: _Spectrum(segment) for a in AXES}
         self._reference_spectrum = {a: _Spectrum(segment) for a in AXES}
         self._ref_min = np.full(2, np.inf)
@@ -187,7 +212,7 @@ class HealthMonitor:
         #: Distance of the plant's first sample (after its initialisation) from the reference's [m].
         self.start_offset_m: float | None = None
 
-    def add(self, t_s, x_ref, y_ref, e_x, e_y, u_x=None, u_y=None, contour_error_m=None) -> None:
+    def add(self, t_s, x_ref, y_ref, e_x, e_y, u_x=None, u_y=None, contour_error_m=None, x=None, y=None) -> None:
         """One chunk of samples (1-D arrays of equal length, SI units).
 
         Parameters
@@ -202,14 +227,19 @@ class HealthMonitor:
             Commands [V].
         contour_error_m : array_like or None
             Exact contour error [m].
+        x, y : array_like or None
+            Measured position [m] (its smallest change is the resolution that an oscillation must exceed).
         """
         t = np.asarray(t_s, dtype=float).ravel()
         refs = (np.asarray(x_ref, dtype=float).ravel(), np.asarray(y_ref, dtype=float).ravel())
         errors = (np.asarray(e_x, dtype=float).ravel(), np.asarray(e_y, dtype=float).ravel())
         commands = (u_x, u_y)
+        positions = (x, y)
         for k, axis in enumerate(AXES):
             ref, err = refs[k], errors[k]
             state = self._axes[axis]
+            if positions[k] is not None:
+                self._track_resolution(state, np.asarray(positions[k], dtype=float).ravel())
             state.samples += err.size
             state.sum_sq += float(np.dot(err, err))
             if err.size:
@@ -220,7 +250,6 @@ class HealthMonitor:
             if commands[k] is not None and limit:
                 u = np.asarray(commands[k], dtype=float).ravel()
                 state.at_limit += int(np.count_nonzero(np.abs(u) >= SATURATION_LEVEL * limit))
-            self._envelope[axis].add(t, np.abs(err))
             self._error_spectrum[axis].add(err)
             self._reference_spectrum[axis].add(ref)
         if t.size:
@@ -231,13 +260,26 @@ class HealthMonitor:
             self._last_ref = (float(refs[0][-1]), float(refs[1][-1]))
         if t.size and self.start_offset_m is None:
             self.start_offset_m = float(math.hypot(errors[0][0], errors[1][0]))
+        tracking = np.hypot(*errors)
+        self._envelope.add(t, tracking)
         if t.size:
-            self.peak_tracking_error_m = max(self.peak_tracking_error_m, float(np.max(np.hypot(*errors))))
+            self.peak_tracking_error_m = max(self.peak_tracking_error_m, float(np.max(tracking)))
             if contour_error_m is not None:
                 ce = np.asarray(contour_error_m, dtype=float).ravel()
                 ce = ce[np.isfinite(ce)]
                 if ce.size:
                     self.peak_contour_error_m = max(self.peak_contour_error_m, float(np.max(np.abs(ce))))
+
+    def _track_resolution(self, state: _AxisState, position: np.ndarray) -> None:
+        if position.size == 0:
+            return
+        if state.last_position_m is not None:
+            position = np.concatenate(([state.last_position_m], position))
+        state.last_position_m = float(position[-1])
+        steps = np.abs(np.diff(position))
+        steps = steps[np.isfinite(steps) & (steps > RESOLUTION_FLOOR_FRACTION * self.path_size_m)]
+        if steps.size:
+            state.resolution_m = min(state.resolution_m, float(np.min(steps)))
 
     @property
     def path_size_m(self) -> float:
@@ -257,8 +299,10 @@ class HealthMonitor:
         if e.size < 4 or rms == 0.0:
             return None
         floor = float(np.median(e))
-        candidate = (e >= OSCILLATION_PROMINENCE * floor) & (e >= OSCILLATION_REFERENCE_RATIO * r) & (
-            e >= OSCILLATION_RMS_FRACTION * rms)
+        counts = OSCILLATION_MIN_COUNTS * (state.resolution_m if math.isfinite(state.resolution_m) else 0.0)
+        candidate = ((e >= OSCILLATION_PROMINENCE * floor) & (e >= OSCILLATION_REFERENCE_RATIO * r)
+                     & (e >= OSCILLATION_RMS_FRACTION * rms) & (e >= counts)
+                     & (e >= OSCILLATION_SHARPNESS * _flanks(error)[band]))
         if not candidate.any():
             return None
         k = int(np.argmax(np.where(candidate, e, 0.0)))
@@ -268,10 +312,13 @@ class HealthMonitor:
                 "frequency_resolution_Hz": 1.0 / (segment * self.step_s)}
 
     def verdict(self, start_hint: str = "") -> dict[str, Any]:
-        """The run's health, keyed for ``summary.json``: ``status`` (``healthy``, ``saturated`` or
-        ``diverged``), ``warnings`` (one sentence each), ``reasons`` (those of them that set the status), the path size, the start offset and peak errors, and
-        per axis the fraction of samples at the command limit, the error's RMS and peak, its growth rate and
-        any oscillation (``frequency_Hz``, ``amplitude_m``). See docs/run-health.md.
+        """The run's health, keyed for ``summary.json``.
+
+        ``status`` (``healthy``, ``saturated`` or ``diverged``), ``warnings`` (one sentence each), ``reasons``
+        (those of them that set the status), the path size, the start offset, the peak errors and the tracking
+        error's growth rate, and per axis the fraction of samples at the command limit, the error's RMS and
+        peak, the position resolution seen and any oscillation (``frequency_Hz``, ``amplitude_m``). See
+        docs/run-health.md.
 
         ``start_hint`` ends the warning of a plant that started away from the reference (how to fix it).
         """
@@ -289,12 +336,12 @@ class HealthMonitor:
             state = self._axes[axis]
             limit = self.u_max.get(axis)
             fraction = state.at_limit / state.samples if (limit and state.samples) else None
-            rate, factor, last = self._envelope[axis].growth(self._speed)
             oscillation = self._oscillation(axis)
             axes[axis] = {
                 "command_limit_V": limit, "saturation_fraction": fraction,
                 "error_rms_m": math.sqrt(state.sum_sq / state.samples) if state.samples else None,
-                "error_peak_m": state.peak_abs_m, "error_growth_rate_1_s": rate if math.isfinite(rate) else None,
+                "error_peak_m": state.peak_abs_m,
+                "position_resolution_m": state.resolution_m if math.isfinite(state.resolution_m) else None,
                 "oscillation": oscillation,
             }
             if fraction is not None and fraction >= SATURATED_FRACTION:
@@ -305,16 +352,17 @@ class HealthMonitor:
             elif fraction is not None and fraction >= SATURATION_WARN_FRACTION:
                 warnings.append(f"the {axis} command was at its limit (+-{limit:g} V) in {fraction:.1%} of the "
                                 "samples: the axis ran open loop there")
-            if (math.isfinite(rate) and rate >= GROWTH_RATE_1_S and factor >= DIVERGED_GROWTH_FACTOR
-                    and last >= DIVERGED_GROWTH_FRACTION * size):
-                status = "diverged"
-                reasons.append(f"the {axis} error grew by a factor of {factor:.3g} at {rate:.3g}/s until the end "
-                               f"of the run, to {last * 1e3:.4g} mm: the loop diverged")
-                warnings.append(reasons[-1])
             if oscillation is not None:
                 warnings.append(f"the {axis} error oscillates at {oscillation['frequency_Hz']:.3g} Hz "
                                 f"({oscillation['amplitude_m'] * 1e6:.3g} um amplitude), a frequency the reference "
-                                "does not have: the loop is poorly damped or excites a resonance")
+                                "does not have: a lightly damped resonance or a limit cycle (e.g. friction hunting)")
+        rate, factor, last = self._envelope.growth(self._speed)
+        if (math.isfinite(rate) and rate >= GROWTH_RATE_1_S and factor >= DIVERGED_GROWTH_FACTOR
+                and last >= DIVERGED_GROWTH_FRACTION * size):
+            status = "diverged"
+            reasons.insert(0, f"the tracking error grew by a factor of {factor:.3g} at {rate:.3g}/s until the end "
+                              f"of the run, to {last * 1e3:.4g} mm: the loop diverged")
+            warnings.append(reasons[0])
         if contour_fraction >= DIVERGED_CONTOUR_FRACTION:
             status = "diverged"
             reasons.append(f"the contour error reached {self.peak_contour_error_m * 1e3:.4g} mm, more than the "
@@ -331,4 +379,5 @@ class HealthMonitor:
                 "peak_contour_error_fraction": contour_fraction,
                 "peak_tracking_error_m": self.peak_tracking_error_m,
                 "peak_tracking_error_fraction": self.peak_tracking_error_m / size,
+                "error_growth_rate_1_s": rate if math.isfinite(rate) else None,
                 "axes": axes}

@@ -290,12 +290,14 @@ class HealthObserver(Observer):
         self._index = [names.index(n) for n in self._COLUMNS]
         self._commands = [names.index(n) if n in names else None for n in ("u_x", "u_y")]
         self._contour = names.index("contour_error") if "contour_error" in names else None
+        self._positions = [names.index(n) if n in names else None for n in ("x", "y")]
 
     def chunk(self, rows: np.ndarray) -> None:
         t, x_ref, y_ref, e_x, e_y = (rows[:, k] for k in self._index)
         u_x, u_y = (None if k is None else rows[:, k] for k in self._commands)
+        x, y = (None if k is None else rows[:, k] for k in self._positions)
         contour = None if self._contour is None else rows[:, self._contour]
-        self.monitor.add(t, x_ref, y_ref, e_x, e_y, u_x, u_y, contour)
+        self.monitor.add(t, x_ref, y_ref, e_x, e_y, u_x, u_y, contour, x, y)
 
     def verdict(self, start_hint: str = "") -> dict | None:
         """The monitor's verdict (:meth:`cosim.metrics.health.HealthMonitor.verdict`); ``None`` before the run."""
