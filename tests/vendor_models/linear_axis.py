@@ -1,9 +1,10 @@
 """A vendor-style single linear axis FMU for the tests, built with pythonfmu: a mass driven by a force.
 
-``m dv/dt + c v = F + F_load``, ``ds/dt = v``, integrated with classical Runge-Kutta (RK4) at
+``m dv/dt + c v + k s = F + F_load``, ``ds/dt = v`` (``k``: an optional spring to ground, 0 by default),
+integrated with classical Runge-Kutta (RK4) at
 ``substeps`` fixed substeps per communication step (a different integrator from xytable.fmu's exact
 solution). Position in m, velocity in m/s, forces in N. One instance per axis, each with its own
-``mass`` and ``damping``.
+``mass``, ``damping`` and ``stiffness``.
 """
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -14,9 +15,10 @@ UNITS = {
     "m/s": {"m": 1, "s": -1},
     "kg": {"kg": 1},
     "N.s/m": {"kg": 1, "s": -1},
+    "N/m": {"kg": 1, "s": -2},
 }
 VARIABLE_UNITS = {"drive_force": "N", "load_force": "N", "carriage_position": "m", "carriage_velocity": "m/s",
-                  "mass": "kg", "damping": "N.s/m", "start_position": "m"}
+                  "mass": "kg", "damping": "N.s/m", "stiffness": "N/m", "start_position": "m"}
 
 
 class LinearAxis(Fmi2Slave):
@@ -28,6 +30,7 @@ class LinearAxis(Fmi2Slave):
         self.load_force = 0.0
         self.mass = 10.0
         self.damping = 100.0
+        self.stiffness = 0.0
         self.start_position = 0.0
         self.substeps = 10
         self.carriage_position = 0.0
@@ -36,7 +39,7 @@ class LinearAxis(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
         for name in ("carriage_position", "carriage_velocity"):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous))
-        for name in ("mass", "damping", "start_position"):
+        for name in ("mass", "damping", "stiffness", "start_position"):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
         self.register_variable(Integer("substeps", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed))
@@ -52,19 +55,19 @@ class LinearAxis(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         force = self.drive_force + self.load_force
-        m, c = self.mass, self.damping
+        m, c, k = self.mass, self.damping, self.stiffness
 
-        def accel(v):
-            return (force - c * v) / m
+        def accel(s, v):
+            return (force - c * v - k * s) / m
 
         s, v = self.carriage_position, self.carriage_velocity
         n = max(1, int(self.substeps))
         dt = step_size / n
         for _ in range(n):
-            k1s, k1v = v, accel(v)
-            k2s, k2v = v + 0.5 * dt * k1v, accel(v + 0.5 * dt * k1v)
-            k3s, k3v = v + 0.5 * dt * k2v, accel(v + 0.5 * dt * k2v)
-            k4s, k4v = v + dt * k3v, accel(v + dt * k3v)
+            k1s, k1v = v, accel(s, v)
+            k2s, k2v = v + 0.5 * dt * k1v, accel(s + 0.5 * dt * k1s, v + 0.5 * dt * k1v)
+            k3s, k3v = v + 0.5 * dt * k2v, accel(s + 0.5 * dt * k2s, v + 0.5 * dt * k2v)
+            k4s, k4v = v + dt * k3v, accel(s + dt * k3s, v + dt * k3v)
             s += dt / 6.0 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s)
             v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
         self.carriage_position, self.carriage_velocity = s, v

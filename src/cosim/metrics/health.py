@@ -59,10 +59,12 @@ OSCILLATION_MIN_COUNTS = 2.0
 #: Changes of the measured position smaller than this fraction of the path size are rounding, not resolution.
 RESOLUTION_FLOOR_FRACTION = 1e-9
 #: ... and at least OSCILLATION_SHARPNESS times the spectrum at OSCILLATION_FLANK of its frequency (at least
-#: three lines) on either side: a narrow line is a lightly damped or sustained oscillation, a wide hump the
-#: transient of a well-damped loop (for a resonance at f, roughly damping ratio below 0.1).
+#: OSCILLATION_FLANK_LINES lines, beyond the window's main lobe) on one side at least (the other may hold the
+#: motion's own low frequencies), and a local maximum: a narrow line is a lightly damped or sustained
+#: oscillation, a wide hump the transient of a well-damped loop.
 OSCILLATION_SHARPNESS = 4.0
 OSCILLATION_FLANK = 0.25
+OSCILLATION_FLANK_LINES = 5
 #: Lowest frequency looked at, in frequency bins (the lowest bins hold the run's trend).
 OSCILLATION_FIRST_BIN = 3
 
@@ -126,12 +128,19 @@ class _Envelope:
         return float(np.polyfit(t, np.log(np.maximum(window, floor)), 1)[0])
 
 
+def _window(n: int) -> np.ndarray:
+    """The 4-term Blackman-Harris window of ``n`` samples: its side lobes (below -92 dB) keep a reference of
+    20 mm at 0.4 Hz from leaking more than a fraction of a micrometre into the lines a few hertz away."""
+    phase = 2.0 * math.pi * np.arange(n) / max(n - 1, 1)
+    return 0.35875 - 0.48829 * np.cos(phase) + 0.14128 * np.cos(2 * phase) - 0.01168 * np.cos(3 * phase)
+
+
 class _Spectrum:
-    """Averaged power spectrum (Welch: Hann-windowed segments, half overlapping) of one streamed signal."""
+    """Averaged power spectrum (Welch: windowed segments, half overlapping) of one streamed signal."""
 
     def __init__(self, segment: int) -> None:
         self.segment = segment
-        self.window = np.hanning(segment)
+        self.window = _window(segment)
         self.power = np.zeros(segment // 2 + 1)
         self.segments = 0
         self._buffer = np.empty(0)
@@ -152,18 +161,35 @@ class _Spectrum:
         """Amplitude of a sine at each frequency line [unit of the signal]; a run shorter than one segment is
         taken as one zero-padded segment."""
         if self.segments == 0 and self._buffer.size >= 16:
-            self._accumulate(self._buffer, np.hanning(self._buffer.size))
+            self._accumulate(self._buffer, _window(self._buffer.size))
         return np.sqrt(self.power / max(self.segments, 1))
 
 
+def _peak_offset(amplitude: np.ndarray, k: int) -> float:
+    """Where the peak at line ``k`` lies between the lines, from a parabola through the log amplitudes of
+    ``k - 1, k, k + 1`` (-0.5 to 0.5 lines)."""
+    if not 0 < k < amplitude.size - 1 or np.any(amplitude[k - 1:k + 2] <= 0.0):
+        return 0.0
+    a, b, c = np.log(amplitude[k - 1:k + 2])
+    curvature = a - 2.0 * b + c
+    return float(np.clip(0.5 * (a - c) / curvature, -0.5, 0.5)) if curvature < 0.0 else 0.0
+
+
+def _local_maxima(amplitude: np.ndarray) -> np.ndarray:
+    """Whether each line is at least as high as its two neighbours."""
+    padded = np.concatenate(([-np.inf], amplitude, [-np.inf]))
+    return (amplitude >= padded[:-2]) & (amplitude >= padded[2:])
+
+
 def _flanks(amplitude: np.ndarray) -> np.ndarray:
-    """The larger of the spectrum's values at ``k * (1 -+ OSCILLATION_FLANK)`` (at least three lines away) for
+    """The smaller of the spectrum's values at ``k * (1 -+ OSCILLATION_FLANK)`` (at least
+    :data:`OSCILLATION_FLANK_LINES` away) for
     every line ``k`` (beyond the ends: the end value)."""
     k = np.arange(amplitude.size)
-    offset = np.maximum(3, np.round(OSCILLATION_FLANK * k)).astype(int)
+    offset = np.maximum(OSCILLATION_FLANK_LINES, np.round(OSCILLATION_FLANK * k)).astype(int)
     below = amplitude[np.clip(k - offset, 0, amplitude.size - 1)]
     above = amplitude[np.clip(k + offset, 0, amplitude.size - 1)]
-    return np.maximum(below, above)
+    return np.minimum(below, above)
 
 
 @dataclasses.dataclass
@@ -302,12 +328,13 @@ class HealthMonitor:
         counts = OSCILLATION_MIN_COUNTS * (state.resolution_m if math.isfinite(state.resolution_m) else 0.0)
         candidate = ((e >= OSCILLATION_PROMINENCE * floor) & (e >= OSCILLATION_REFERENCE_RATIO * r)
                      & (e >= OSCILLATION_RMS_FRACTION * rms) & (e >= counts)
-                     & (e >= OSCILLATION_SHARPNESS * _flanks(error)[band]))
+                     & (e >= OSCILLATION_SHARPNESS * _flanks(error)[band]) & _local_maxima(error)[band])
         if not candidate.any():
             return None
         k = int(np.argmax(np.where(candidate, e, 0.0)))
         segment = self._error_spectrum[axis].segment
-        return {"frequency_Hz": (k + OSCILLATION_FIRST_BIN) / (segment * self.step_s),
+        line = k + OSCILLATION_FIRST_BIN + _peak_offset(error, k + OSCILLATION_FIRST_BIN)
+        return {"frequency_Hz": line / (segment * self.step_s),
                 "amplitude_m": float(e[k]), "reference_amplitude_m": float(r[k]),
                 "frequency_resolution_Hz": 1.0 / (segment * self.step_s)}
 

@@ -93,7 +93,7 @@ def _phase_margin(omega: np.ndarray, open_loop: np.ndarray) -> tuple[float | Non
         w = _between(omega, magnitude_db, k)
         pair = open_loop[k:k + 2]
         phase = float(np.interp(math.log(w), np.log(omega[k:k + 2]), np.unwrap(np.angle(pair))))
-        margins.append((math.degrees(math.remainder(phase + math.pi, 2.0 * math.pi)), w))
+        margins.append((180.0 - abs(math.degrees(math.remainder(phase, 2.0 * math.pi))), w))  # angle from -1
     if not margins:
         return None, None
     margin, w = min(margins)
