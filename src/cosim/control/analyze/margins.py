@@ -156,10 +156,11 @@ def _margins_text(m: dict[str, Any]) -> str:
 
 
 def _worse(results) -> dict[str, Any]:
-    """The less stable of several loops' margins: unstable first, then the smaller margins."""
+    """The less stable of several loops' margins: an unstable one (the largest pole radius) before a stable
+    one, then the smaller margins (relative to their thresholds)."""
     def badness(m):
         scaled = [v / (MIN_PHASE_MARGIN_DEG if k == "phase_margin_deg" else MIN_GAIN_MARGIN_DB)
                   for k, v in _margins(m).items()]
-        return (m["stable"], min(scaled, default=math.inf))
+        return (m["stable"], min(scaled, default=math.inf) if m["stable"] else -m["spectral_radius"])
 
     return min(results, key=badness)
