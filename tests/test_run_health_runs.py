@@ -112,7 +112,7 @@ def test_a_run_with_no_mechanics_known_says_so_in_one_line(tmp_path, caplog):
 def test_the_run_help_example_is_a_sane_design(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
-    assert "e.g. tau_s=0.01)" in " ".join(capsys.readouterr().out.split())  # a stable design (test_design_check)
+    assert "e.g. tau_s=0.01 " in " ".join(capsys.readouterr().out.split()) + " "  # stable: test_design_check
 
 
 def test_a_sweep_records_each_points_status_and_warnings(tmp_path):
