@@ -462,7 +462,7 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
             controller_values = controller_parameters(controller, config.controller)
     summary = _summary(config, fmu_description, controller, controller_values, trajectory, scenario, nominal,
                        parameters, master, outcome, errors, recorder, started)
-    verdict = health.verdict(start_hint) if health is not None and outcome.steps else None
+    verdict = _verdict(health, start_hint) if outcome.steps else None
     _record_health(summary, verdict, design, warnings, outcome)
     summary["notes"] = list(notes)
     if tool_point is not None:
@@ -486,6 +486,18 @@ def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source
         return []
     return [f"no mechanics are known for {source}: every compensation that needs friction, backlash or screw "
             "figures is off (state them in a plant file's [mechanics] or with --nominal, or use --identified)"]
+
+
+def _verdict(health: HealthObserver | None, start_hint: str) -> dict[str, Any] | None:
+    """The health verdict of the run; a failure of the judgement itself never costs the run's summary."""
+    if health is None:
+        return None
+    try:
+        return health.verdict(start_hint)
+    except Exception as exc:  # a bug in the health module: the run's own figures stand
+        log.error("the run's health could not be judged (%s: %s); summary.json has no health figures",
+                  type(exc).__name__, exc)
+        return None
 
 
 def _command_limits(controller, nominal: NominalPlant) -> dict[str, float | None]:

@@ -77,8 +77,12 @@ class _Envelope:
     def __init__(self, bin_s: float = ENVELOPE_BIN_S, max_bins: int = ENVELOPE_BINS) -> None:
         self.bin_s = bin_s
         self.max_bins = max_bins
-        self.peaks: list[float] = []
+        self._peaks = np.zeros(0)
         self.t0: float | None = None
+
+    @property
+    def peaks(self) -> np.ndarray:
+        return self._peaks
 
     def add(self, t: np.ndarray, a: np.ndarray) -> None:
         if t.size == 0:
@@ -86,18 +90,18 @@ class _Envelope:
         if self.t0 is None:
             self.t0 = float(t[0])
         index = np.floor((t - self.t0) / self.bin_s).astype(np.int64)
-        while index[-1] >= self.max_bins:
-            self.peaks = [max(self.peaks[i:i + 2]) for i in range(0, len(self.peaks), 2)]
+        while index[-1] >= self.max_bins:  # merge in pairs: twice the width, half the bins
+            pairs = np.zeros(2 * ((self._peaks.size + 1) // 2))
+            pairs[:self._peaks.size] = self._peaks
+            self._peaks = pairs.reshape(-1, 2).max(axis=1)
             self.bin_s *= 2.0
             index = np.floor((t - self.t0) / self.bin_s).astype(np.int64)
         need = int(index[-1]) + 1
-        if need > len(self.peaks):
-            self.peaks += [0.0] * (need - len(self.peaks))
-        peaks = np.zeros(need - int(index[0]))
-        np.maximum.at(peaks, index - index[0], a)
-        for k, value in enumerate(peaks, start=int(index[0])):
-            if value > self.peaks[k]:
-                self.peaks[k] = float(value)
+        if need > self._peaks.size:
+            self._peaks = np.concatenate((self._peaks, np.zeros(need - self._peaks.size)))
+        a = np.where(np.isfinite(a), a, 0.0)  # a non-finite sample ends the run; it says nothing of the growth
+        starts = np.flatnonzero(np.diff(index, prepend=index[0] - 1))  # times are in order: one run per bin
+        np.maximum.at(self._peaks, index[starts], np.maximum.reduceat(a, starts))
 
     def growth(self, speed: "_Envelope | None" = None) -> tuple[float, float, float]:
         """(growth rate [1/s], growth factor over the fit window, last bin's peak) of the error envelope fitted
@@ -108,14 +112,14 @@ class _Envelope:
         the motion (a loop's lag while the feed ramps up) is no divergence, nor one that stays while the
         motion stops (a steady offset); the slower of the two rates is returned.
         """
-        peaks = np.asarray(self.peaks[:-1] if len(self.peaks) > 4 else self.peaks)  # the last bin may be partial
+        peaks = self._peaks[:-1] if self._peaks.size > 4 else self._peaks  # the last bin may be partial
         if len(peaks) < 4:
             return math.nan, math.nan, float(peaks[-1]) if len(peaks) else math.nan
         n = max(4, int(math.ceil(len(peaks) * GROWTH_WINDOW_FRACTION)))
         rate = self._rate(peaks[-n:])
         if speed is not None:
             v = np.zeros(len(peaks))
-            known = np.asarray(speed.peaks[:len(peaks)])
+            known = speed.peaks[:len(peaks)]
             v[:known.size] = known
             if v.max() > 0.0:  # the slower of the two growths: both must grow
                 rate = min(rate, self._rate((peaks / (v + SPEED_FLOOR_FRACTION * v.max()))[-n:]))
