@@ -73,7 +73,7 @@ def _run(tmp_path: Path, name: str, controller: str, params: dict, options: dict
                        progress=False, timeseries_format="npy", stop_time_s=options.get("stop_time_s", 1.0),
                        **{k: v for k, v in options.items() if k != "stop_time_s"})
     report = run(config)
-    assert report.exit_code == 0, report.summary["error"]
+    assert report.exit_code in (0, 15), report.summary["error"]  # 15: the combinations that saturate on purpose
     return np.load(out / "timeseries.npy"), json.loads((out / "summary.json").read_text())
 
 
@@ -92,6 +92,7 @@ def test_compiled_and_python_presets_agree_bit_for_bit(tmp_path, monkeypatch, co
     np.testing.assert_array_equal(fast, slow)  # NaN where NaN, every other value identical
     assert fast_summary["columns"] == slow_summary["columns"]
     assert fast_summary["controller"] == slow_summary["controller"]  # e.g. the observer's sensor actually used
+    assert fast_summary["status"] == slow_summary["status"] and fast_summary["health"] == slow_summary["health"]
 
 
 @needs_native
