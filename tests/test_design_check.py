@@ -85,3 +85,28 @@ def test_a_controller_without_a_described_loop_has_no_design_check():
         sample_time_s = 1e-3
 
     assert design_check(Plain(), NOMINAL) is None
+
+
+def test_a_stated_screw_adds_the_two_mass_loop_and_a_soft_one_is_found_unstable():
+    """With moving mass, stiffness and damping of both axes known (a plant file's [mechanics] or an identified
+    file), the loop is also closed around the two-mass axis; the bundled screw (first mode near 100 Hz) keeps
+    ``2dof`` stable, a screw 20 times softer puts its mode inside the observer's band."""
+    from cosim.control.analyze.two_mass import TwoMassAxis
+    from cosim.control.analyze.robustness import compliance_stability
+
+    screw = {"moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6, "screw_damping_x_N_s_m": 1100.0,
+             "moving_mass_y_kg": 8.0, "screw_stiffness_y_N_m": 3e6, "screw_damping_y_N_s_m": 470.0}
+    stated = NominalPlant.from_mapping(screw)
+    controller = make_controller("2dof", 1e-3, stated, {})
+    check = design_check(controller, stated)
+    assert set(check["axes"]["x"]) == {"rigid", "two_mass"}
+    assert check["axes"]["x"]["two_mass"]["stable"]
+    soft = NominalPlant.from_mapping({**screw, "screw_stiffness_x_N_m": 7e6 / 20})
+    check = design_check(make_controller("2dof", 1e-3, soft, {}), soft)
+    independent = compliance_stability(make_controller("2dof", 1e-3, soft, {}), soft,
+                                       {"x": TwoMassAxis(20.0, 7e6 / 20, 1100.0), "y": TwoMassAxis(8.0, 3e6, 470.0)},
+                                       np.array([1.0]))
+    assert check["verdict"] == "unstable" and not check["axes"]["x"]["two_mass"]["stable"]
+    assert independent["x"]["spectral_radius"][0] > 1.0
+    assert "unstable on the two-mass model of the stated screw" in check["warnings"][0]
+    assert check["axes"]["x"]["two_mass"]["spectral_radius"] == pytest.approx(independent["x"]["spectral_radius"][0])
