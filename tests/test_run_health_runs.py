@@ -138,3 +138,14 @@ def test_a_diverged_check_case_fails_with_the_reason(tmp_path):
     assert not result.passed and result.run_status == "diverged"
     assert result.error.startswith("the run diverged: the contour error reached")
     assert result.limits == []  # a diverged run's figures are not compared
+
+
+def test_a_passed_check_case_lists_its_warnings():
+    from cosim.studies.check.reports import format_table
+    from cosim.studies.check.runs import CaseResult
+
+    quiet = CaseResult("quiet", "ci/quiet.toml", "out/quiet")
+    noisy = CaseResult("noisy", "ci/noisy.toml", "out/noisy", warnings=["the y error oscillates at 3.94 Hz"])
+    text = format_table([quiet, noisy])
+    assert "WARNINGS noisy (ci/noisy.toml):\n  the y error oscillates at 3.94 Hz" in text
+    assert "WARNINGS quiet" not in text and "2 of 2 cases passed" in text

@@ -44,6 +44,11 @@ def format_table(results: Sequence[CaseResult]) -> str:
             lines.append("")
             lines.append(f"FAILED {r.name} ({r.path}):")
             lines += [f"  {m}" for m in r.failure_messages()]
+    for r in results:
+        if r.passed and r.warnings:  # passed, but the run said something (docs/run-health.md)
+            lines.append("")
+            lines.append(f"WARNINGS {r.name} ({r.path}):")
+            lines += [f"  {w}" for w in r.warnings]
     failed = sum(not r.passed for r in results)
     lines.append("")
     lines.append(f"{len(results) - failed} of {len(results)} cases passed" + (f", {failed} failed" if failed else ""))
