@@ -21,7 +21,7 @@ MIN_PHASE_MARGIN_DEG = 30.0
 #: A loop with less gain margin than this [dB] is poorly damped.
 MIN_GAIN_MARGIN_DB = 6.0
 #: Frequency grid of the margins: this many lines from LOWEST_FREQUENCY_RAD_S to the Nyquist frequency.
-FREQUENCY_LINES = 4000
+FREQUENCY_LINES = 2000
 LOWEST_FREQUENCY_RAD_S = 0.01
 
 
@@ -53,17 +53,14 @@ def open_loop_margins(loop: DiscreteLoop) -> dict[str, Any]:
             "peak_S": float(np.max(np.abs(s[finite]))) if finite.any() else None}
 
 
-def _crossings(values: np.ndarray) -> np.ndarray:
-    """Indices ``k`` where ``values`` changes sign between ``k`` and ``k + 1``."""
-    finite = np.isfinite(values[:-1]) & np.isfinite(values[1:])
-    return np.nonzero(finite & (np.sign(values[:-1]) != np.sign(values[1:])))[0]
-
-
-def _between(omega: np.ndarray, values: np.ndarray, k: int) -> float:
-    """Linear interpolation (in log frequency) of the zero of ``values`` between lines ``k`` and ``k + 1``."""
-    a, b = values[k], values[k + 1]
-    w = a / (a - b) if a != b else 0.5
-    return float(math.exp(math.log(omega[k]) + w * (math.log(omega[k + 1]) - math.log(omega[k]))))
+def _zeros(omega: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where ``values`` changes sign between two lines: the lines ``k`` before, the interpolated frequencies
+    (linear in log frequency) and the interpolation weights ``w`` (0 at line ``k``, 1 at ``k + 1``)."""
+    a, b = values[:-1], values[1:]
+    k = np.nonzero(np.isfinite(a) & np.isfinite(b) & (np.sign(a) != np.sign(b)))[0]
+    w = np.where(a[k] != b[k], a[k] / np.where(a[k] != b[k], a[k] - b[k], 1.0), 0.5)
+    log_w = np.log(omega[k]) + w * (np.log(omega[k + 1]) - np.log(omega[k]))
+    return k, np.exp(log_w), w
 
 
 def _gain_margin(omega: np.ndarray, open_loop: np.ndarray) -> tuple[float | None, float | None,
@@ -74,30 +71,30 @@ def _gain_margin(omega: np.ndarray, open_loop: np.ndarray) -> tuple[float | None
     (the gain may rise that much); ``|L| > 1``, as a loop with an observer has at low frequency, leaves a
     gain-reduction margin ``20 log10 |L|`` (the gain may fall that much). The smallest of each kind count.
     """
-    rise, fall = [], []
-    for k in _crossings(open_loop.imag):
-        w = _between(omega, open_loop.imag, k)
-        value = float(np.interp(math.log(w), np.log(omega[k:k + 2]), open_loop.real[k:k + 2]))
-        if value < 0.0:
-            db = -20.0 * math.log10(-value)
-            (rise if db >= 0.0 else fall).append((abs(db), w / (2.0 * math.pi)))
-    gain, gain_at = min(rise) if rise else (None, None)
-    reduction, reduction_at = min(fall) if fall else (None, None)
-    return gain, gain_at, reduction, reduction_at
+    k, at, w = _zeros(omega, open_loop.imag)
+    real = open_loop.real[k] + w * (open_loop.real[k + 1] - open_loop.real[k])
+    negative = real < 0.0
+    db, hz = -20.0 * np.log10(-real[negative]), at[negative] / (2.0 * math.pi)
+    return (*_smallest(db[db >= 0.0], hz[db >= 0.0]), *_smallest(-db[db < 0.0], hz[db < 0.0]))
 
 
 def _phase_margin(omega: np.ndarray, open_loop: np.ndarray) -> tuple[float | None, float | None]:
-    magnitude_db = 20.0 * np.log10(np.abs(open_loop))
-    margins = []
-    for k in _crossings(magnitude_db):
-        w = _between(omega, magnitude_db, k)
-        pair = open_loop[k:k + 2]
-        phase = float(np.interp(math.log(w), np.log(omega[k:k + 2]), np.unwrap(np.angle(pair))))
-        margins.append((180.0 - abs(math.degrees(math.remainder(phase, 2.0 * math.pi))), w))  # angle from -1
-    if not margins:
+    """(phase margin [deg], its frequency [Hz]): at each gain crossover (``|L| = 1``) the angle between ``L``
+    and -1; the smallest counts."""
+    with np.errstate(divide="ignore"):
+        magnitude_db = 20.0 * np.log10(np.abs(open_loop))
+    k, at, w = _zeros(omega, magnitude_db)
+    step = np.angle(open_loop[k + 1] / open_loop[k])  # the phase change between the two lines (unwrapped)
+    phase = np.angle(open_loop[k]) + w * step
+    margin = 180.0 - np.abs(np.degrees(np.angle(np.exp(1j * phase))))
+    return _smallest(margin, at / (2.0 * math.pi))
+
+
+def _smallest(values: np.ndarray, at_Hz: np.ndarray) -> tuple[float | None, float | None]:
+    if values.size == 0:
         return None, None
-    margin, w = min(margins)
-    return margin, w / (2.0 * math.pi)
+    i = int(np.argmin(values))
+    return float(values[i]), float(at_Hz[i])
 
 
 def design_check(controller: Any, nominal: NominalPlant) -> dict[str, Any] | None:
@@ -105,7 +102,7 @@ def design_check(controller: Any, nominal: NominalPlant) -> dict[str, Any] | Non
 
     Returns ``None`` for a controller that does not describe its linear loop (a user's ``.py`` file).
     Otherwise a dict: ``verdict`` (``stable``, ``poorly damped`` or ``unstable``), ``warnings`` (one
-    sentence each), ``criteria`` and per axis ``rigid`` (and ``two_mass`` where the mechanics state the
+    sentence per model, naming the axes), ``criteria`` and per axis ``rigid`` (and ``two_mass`` where the mechanics state the
     screw) with the figures of :func:`open_loop_margins`.
     """
     if not hasattr(controller, "axis_loop"):
@@ -113,27 +110,32 @@ def design_check(controller: Any, nominal: NominalPlant) -> dict[str, Any] | Non
     from cosim.control.analyze.two_mass import screws_from_mechanics
 
     screws = screws_from_mechanics(nominal, {})
-    axes: dict[str, Any] = {}
+    models = {"rigid": None, **({"two_mass": screws} if screws else {})}
+    axes: dict[str, Any] = {name: {} for name in ("x", "y")}
     warnings: list[str] = []
     verdict = "stable"
-    for name in ("x", "y"):
-        plant = getattr(nominal, name)
-        models = {"rigid": None, **({"two_mass": screws[name]} if screws else {})}
-        axes[name] = {}
-        for model, screw in models.items():
-            worst = _worse(open_loop_margins(discrete_loop(controller, name, plant, across_path=across, screw=screw))
+    for model, model_screws in models.items():
+        unstable, poor = [], []
+        for name in ("x", "y"):
+            screw = None if model_screws is None else model_screws[name]
+            worst = _worse(open_loop_margins(discrete_loop(controller, name, getattr(nominal, name),
+                                                           across_path=across, screw=screw))
                            for across in (False, True))
             axes[name][model] = worst
-            where = "nominal model" if model == "rigid" else "two-mass model of the stated screw"
             if not worst["stable"]:
-                verdict = "unstable"
-                warnings.append(f"the {name} loop as designed is unstable on the {where} (closed-loop pole radius "
-                                f"{worst['spectral_radius']:.4f}): expect the run to diverge or saturate")
+                unstable.append(f"{name} closed-loop pole radius {worst['spectral_radius']:.4f}")
             elif _poorly_damped(worst):
-                verdict = "poorly damped" if verdict == "stable" else verdict
-                warnings.append(f"the {name} loop as designed is poorly damped on the {where}: "
-                                f"{_margins_text(worst)} (wanted: at least {MIN_GAIN_MARGIN_DB:g} dB and "
-                                f"{MIN_PHASE_MARGIN_DEG:g} deg)")
+                poor.append(f"{name} {_margins_text(worst)}")
+        where = "nominal model" if model == "rigid" else "two-mass model of the stated screw"
+        if unstable:  # one line per model, both axes in it
+            verdict = "unstable"
+            warnings.append(f"the loop as designed is unstable on the {where} ({'; '.join(unstable)}"
+                            + (f"; poorly damped: {'; '.join(poor)}" if poor else "")
+                            + "): expect the run to diverge or saturate")
+        elif poor:
+            verdict = "poorly damped" if verdict == "stable" else verdict
+            warnings.append(f"the loop as designed is poorly damped on the {where}: {'; '.join(poor)} (wanted: at "
+                            f"least {MIN_GAIN_MARGIN_DB:g} dB and {MIN_PHASE_MARGIN_DEG:g} deg)")
     return {"verdict": verdict, "warnings": warnings, "axes": axes,
             "criteria": {"min_gain_margin_dB": MIN_GAIN_MARGIN_DB, "min_phase_margin_deg": MIN_PHASE_MARGIN_DEG}}
 
