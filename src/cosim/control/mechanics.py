@@ -20,6 +20,8 @@ key                              unit      meaning
 ``screw_damping_{a}_N_s_m``      N s/m     axial damping of the screw drive
 ``resonance_frequency_{a}_Hz``   Hz        first resonance of the axis (command to table)
 ``resonance_damping_{a}_ratio``  1         damping ratio of that resonance
+``ground_stiffness_{a}_N_m``     N/m       spring from the table to the frame (none: 0)
+``dead_time_{a}_s``              s         pure delay of the loop (command to measurement)
 ===============================  ========  ===============================================
 """
 
@@ -44,6 +46,8 @@ FIELDS = {
     "screw_damping": "N_s_m",
     "resonance_frequency": "Hz",
     "resonance_damping": "ratio",
+    "ground_stiffness": "N_m",
+    "dead_time": "s",
 }
 
 
@@ -67,6 +71,8 @@ class AxisMechanics:
     screw_damping: float | None = None
     resonance_frequency: float | None = None
     resonance_damping: float | None = None
+    ground_stiffness: float | None = None
+    dead_time: float | None = None
 
     def __post_init__(self) -> None:
         for field in FIELDS:

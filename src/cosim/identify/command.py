@@ -147,7 +147,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
             records[a] = record
             bar.advance(axis=a, experiment=f"{record.simulated_s:.2f} s simulated")
             try:
-                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad)
+                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad, source.kind)
             except ValueError as exc:
                 raise ConfigError(f"axis {a}: the experiment did not give enough data ({exc}); give a longer "
                                   "--travel") from None
@@ -165,6 +165,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
         "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
         "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
         "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
+        "warnings": report.identification_warnings(results),
         "simulated_s": sum(r.simulated_s for r in records.values()),
         "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
     }
@@ -181,30 +182,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
 
 
 def format_summary(rep: IdentifyReport) -> str:
-    def fmt(e, scale=1.0, unit=""):
-        if e is None:
-            return "not resolved"
-        return f"{e.value * scale:.4g} +- {e.std * scale:.2g} {unit}".rstrip()
-
-    lines = []
-    for a, r in rep.results.items():
-        d, f = r.dynamics, r.friction
-        lines += [f"axis {a}:",
-                  f"  J                   {fmt(d.J, 1, 'kg m2')}",
-                  f"  B                   {fmt(r.B, 1, 'N m s/rad')}",
-                  f"  Coulomb friction    {fmt(f.coulomb, 1, 'N')}",
-                  f"  static friction     {fmt(f.static, 1, 'N')}",
-                  f"  Stribeck velocity   {fmt(f.stribeck_velocity, 1e3, 'mm/s')}",
-                  f"  pre-sliding travel  {fmt(r.presliding, 1e6, 'um')}",
-                  f"  first resonance     {fmt(d.resonance_frequency, 1, 'Hz')}"
-                  + (f", damping {fmt(d.resonance_damping)}" if d.resonance_damping else
-                     f" (none below {r.frf.frequency_Hz[-1]:.0f} Hz)"),
-                  f"  moving mass         {fmt(d.moving_mass, 1, 'kg')}",
-                  f"  screw stiffness     {fmt(d.screw_stiffness, 1e-6, 'N/um')}",
-                  f"  table encoder       resolution {fmt(r.table_sensor.resolution, 1e6, 'um')}, noise at rest "
-                  f"{r.table_sensor.noise_at_rest.value * 1e6:.3g} um"]
-    lines.append(f"{rep.simulated_s:.2f} s simulated, {rep.wall_time_s:.2f} s in all -> {rep.out}")
-    return "\n".join(lines) + "\n"
+    return report.summary_text(rep.results, rep.simulated_s, rep.wall_time_s, rep.out)
 
 
 def _handler(args: argparse.Namespace) -> int:

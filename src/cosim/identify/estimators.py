@@ -70,11 +70,19 @@ class FrictionPoints:
     force_std_N: np.ndarray
 
 
-def friction_points(record: AxisRecord, force_per_volt_N: float) -> FrictionPoints:
-    """Mean force and measured velocity of every jog window of ``record``."""
+def friction_points(record: AxisRecord, force_per_volt_N: float, mass_kg: float = 0.0,
+                    ground_stiffness_N_m: float = 0.0) -> FrictionPoints:
+    """Mean force and velocity of every jog window of ``record``.
+
+    A quadratic fit of the position over the window gives the velocity at its centre and the mean
+    acceleration; ``mass_kg`` times that acceleration (a loop still settling) and ``ground_stiffness_N_m``
+    times the travel from the start position (a spring to the frame) are taken off the force, so that what
+    remains is friction.
+    """
     u = record.column("u")
     position = record.column("position")
     t = record.data["time"]
+    x_start = float(position[0])
     velocities, forces, stds = [], [], []
     for window in record.profile.windows:
         if window.kind != "jog":
@@ -83,12 +91,16 @@ def friction_points(record: AxisRecord, force_per_volt_N: float) -> FrictionPoin
         ui, xi, ti = u[sl], position[sl], t[sl]
         if len(ui) < 10:
             continue
-        slope = np.polyfit(ti - ti[0], xi, 1)[0]
-        blocks = np.array_split(ui, 5)
+        centre = 0.5 * (ti[0] + ti[-1])
+        accel2, slope, _ = np.polyfit(ti - centre, xi, 2)
+        # the command of step n acts from t_n to t_n+1: the spring sees the position half a step on
+        spring = ground_stiffness_N_m * (xi + 0.5 * slope * record.step_s - x_start)
+        force = force_per_volt_N * ui - spring - mass_kg * 2.0 * accel2
+        blocks = np.array_split(force, 5)
         means = np.array([b.mean() for b in blocks])
         velocities.append(slope)
-        forces.append(force_per_volt_N * ui.mean())
-        stds.append(force_per_volt_N * means.std(ddof=1) / math.sqrt(len(blocks)))
+        forces.append(float(force.mean()))
+        stds.append(means.std(ddof=1) / math.sqrt(len(blocks)))
     return FrictionPoints(np.array(velocities), np.array(forces), np.array(stds))
 
 
@@ -138,7 +150,8 @@ def fit_friction(points: FrictionPoints) -> FrictionFit:
 
     def full(q):
         fc, ds, log_vs = q[1], q[3], q[4]
-        return (q[0] + np.sign(v) * (fc + ds / (1 + (speed / math.exp(log_vs)) ** 2)) + q[2] * v - f) / sigma
+        return (q[0] + np.sign(v) * (fc + ds / (1 + (speed / math.exp(min(max(log_vs, -700.0), 700.0))) ** 2))
+                + q[2] * v - f) / sigma
 
     best = None
     for vs0 in np.geomspace(max(speed.min(), 1e-9), speed.max(), 6):
@@ -152,9 +165,9 @@ def fit_friction(points: FrictionPoints) -> FrictionFit:
     cov_full = _covariance(best.jac, best.fun)
     ds, log_vs = best.x[3], best.x[4]
     ds_std = math.sqrt(cov_full[3, 3])
-    vs = math.exp(log_vs)
+    vs = math.exp(min(max(log_vs, -700.0), 700.0))
     vs_rel = math.sqrt(cov_full[4, 4])
-    resolved = (abs(ds) > 3 * ds_std and vs_rel < 0.5 and 0.3 * speed.min() <= vs <= speed.max()
+    resolved = (ds > 3 * ds_std and vs_rel < 0.5 and 0.3 * speed.min() <= vs <= speed.max()
                 and best.cost < 0.5 * simple_fit.cost)
     if resolved:
         q, cov, res = best.x, cov_full, best.fun
@@ -351,8 +364,39 @@ def _zoh_response(a: np.ndarray, b: np.ndarray, outputs: np.ndarray, frequency_H
 
 
 @dataclasses.dataclass
+class StructureFit:
+    """One candidate model structure fitted to the frequency response.
+
+    Attributes
+    ----------
+    name : str
+        ``"rigid"``, ``"rigid + spring to ground"`` or ``"two-mass"``, with ``" + dead time"`` where it has one.
+    parameters : int
+        Number of fitted parameters.
+    residuals : ndarray
+        Weighted log residuals at the optimum (magnitude and phase of every line of every channel).
+    bic : float
+        Bayesian information criterion ``n ln(RSS/n) + p ln(n)`` (lower is better).
+    rejected : str or None
+        Why the structure cannot be used although it was fitted (an extra term the data do not resolve, a
+        resonance outside the excited band); ``None`` if it can.
+    """
+
+    name: str
+    parameters: int
+    residuals: np.ndarray
+    bic: float
+    rejected: str | None
+    dynamics: "AxisDynamics"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "parameters": self.parameters, "bic": self.bic,
+                "rms_weighted_log_residual": float(np.sqrt(np.mean(self.residuals ** 2))), "rejected": self.rejected}
+
+
+@dataclasses.dataclass
 class AxisDynamics:
-    """The fitted model of one axis: the rigid body, and the first resonance where there is one."""
+    """The fitted model of one axis: the rigid body, a spring to ground, the first resonance, the dead time."""
 
     J: Estimate
     B_dynamic: Estimate
@@ -364,6 +408,11 @@ class AxisDynamics:
     model: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]]
     fitted_band_Hz: tuple[float, float]
     rms_log_residual: float
+    ground_stiffness: Estimate | None = None
+    dead_time: Estimate | None = None
+    structure: str = "rigid"
+    structure_reason: str = ""
+    candidates: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
 def _log_residuals(model: np.ndarray, measured: np.ndarray, rel_std: np.ndarray) -> np.ndarray:
@@ -373,65 +422,137 @@ def _log_residuals(model: np.ndarray, measured: np.ndarray, rel_std: np.ndarray)
     return r
 
 
+def _bic(residuals: np.ndarray, parameters: int) -> float:
+    n = len(residuals)
+    return float(n * math.log(max(float(residuals @ residuals), 1e-300) / n) + parameters * math.log(n))
+
+
+def _resolved(value: float, std: float) -> bool:
+    return math.isfinite(std) and value > 3.0 * std
+
+
 def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float, step_s: float,
-                 peak_ratio: float = 2.0) -> AxisDynamics:
-    """Fit the rigid axis, look for a resonance in the table's response, and fit the two-mass axis if there is one.
+                 peak_ratio: float = 2.0, units: dict[str, str] | None = None) -> AxisDynamics:
+    """Fit the candidate structures to the frequency response and keep the one the data choose.
+
+    The candidates are a rigid axis ``K/(s(Js + B))``, a rigid axis with a spring to ground
+    ``K/(Js^2 + Bs + k)``, and, where the table's response rises at least ``peak_ratio`` above the rigid fit, a
+    two-mass axis; each with and without a dead time (a pure delay ``exp(-s T)``, the phase slope of the
+    response). Each is the zero-order-hold discretisation at ``step_s``, fitted in log-magnitude and phase.
+    The one with the lowest Bayesian information criterion among those whose extra terms are resolved (more
+    than three standard deviations from zero, a resonance inside the excited band) is chosen.
 
     ``K`` [N m/V] and ``lead`` [m/rad] are given (the force constant and 1 m/rad for a linear axis);
     ``B_static`` [N m s/rad] is the viscous friction from the jogs, held in the two-mass fit (the friction of the
-    sliding table is a separate damper there). A resonance is a peak of the table's response at least
-    ``peak_ratio`` above the rigid fit.
+    sliding table is a separate damper there). ``units`` names the units of ``J``, ``B`` and the spring to ground
+    (rotary by default).
     """
     from scipy.optimize import least_squares
 
+    units = units or {"J": "kg m^2", "B": "N m s/rad"}
     f = frf.frequency_Hz
     w = 2 * math.pi * f
     gain = K * lead
-    # rigid: |G| ~ K lead / (J w^2) well above B/J; start there, fit over the lower part of the band first
+    band = (float(f[0]), float(f[-1]))
     j0 = float(np.median(gain / (np.abs(frf.table) * w ** 2)))
     channels = [(frf.table, frf.table_std, np.array([0.0, 0.0, 1.0, 0.0]))]
     if frf.motor is not None:
         channels.append((frf.motor, frf.motor_std, np.array([lead, 0.0, 0.0, 0.0])))
+    has_motor = frf.motor is not None
+    delay_bound = 20.0  # steps
 
-    def rigid_response(q: np.ndarray, freq: np.ndarray) -> np.ndarray:
-        a, b = _rigid_matrices(math.exp(q[0]) * j0, math.exp(q[1]) * j0, K)
-        return _zoh_response(a, b, np.array([[lead, 0.0]]), freq, step_s)[0]
+    def delayed(g: np.ndarray, freq: np.ndarray, steps: float) -> np.ndarray:
+        return g * np.exp(-2j * math.pi * freq * steps * step_s)
 
-    def rigid_residuals(q: np.ndarray, band: np.ndarray) -> np.ndarray:
-        model = rigid_response(q, f[band])
-        return np.concatenate([_log_residuals(model, y[band], s[band]) for y, s, _ in channels])
+    # -- rigid, rigid + spring to ground (parameters: log J, log B, [log k], [delay in steps]) --------------
+    k0 = max(gain / float(np.abs(frf.table[0])), 1e-9 * j0)
 
-    def rigid_fit(band: np.ndarray):
-        return least_squares(rigid_residuals, np.array([0.0, math.log(max(B_static, 1e-6 * j0) / j0)]),
-                             args=(band,))
+    def rigid_response(q: np.ndarray, freq: np.ndarray, spring: bool, delay: bool) -> np.ndarray:
+        J, B = math.exp(q[0]) * j0, math.exp(q[1]) * j0
+        k = math.exp(q[2]) * k0 if spring else 0.0
+        a = np.array([[0.0, 1.0], [-k / J, -B / J]])
+        g = _zoh_response(a, np.array([0.0, K / J]), np.array([[lead, 0.0]]), freq, step_s)[0]
+        return delayed(g, freq, q[-1]) if delay else g
+
+    def rigid_residuals(q: np.ndarray, sel: np.ndarray, spring: bool, delay: bool) -> np.ndarray:
+        model = rigid_response(q, f[sel], spring, delay)
+        return np.concatenate([_log_residuals(model, y[sel], s[sel]) for y, s, _ in channels])
+
+    def rigid_fit(sel: np.ndarray, spring: bool = False, delay: bool = False):
+        q0 = [0.0, math.log(max(B_static, 1e-6 * j0) / j0)] + ([math.log(0.5)] if spring else [])
+        low = [-np.inf] * len(q0) + ([0.0] if delay else [])
+        high = [np.inf] * len(q0) + ([delay_bound] if delay else [])
+        q0 = q0 + ([0.5] if delay else [])
+        return least_squares(rigid_residuals, np.array(q0), args=(sel, spring, delay), bounds=(low, high))
 
     low_band = f <= f[0] * 8 if len(f) > 8 else np.ones_like(f, dtype=bool)
     first = rigid_fit(low_band)
-    normalised = np.abs(frf.table / rigid_response(first.x, f))
+    normalised = np.abs(frf.table / rigid_response(first.x, f, False, False))
     above = f > 2 * f[low_band].max() if low_band.sum() < len(f) else np.zeros_like(f, dtype=bool)
     peak = int(np.argmax(np.where(above, normalised, 0.0))) if above.any() else -1
-    if peak < 0 or normalised[peak] < peak_ratio:
-        band = np.ones_like(f, dtype=bool)
-        fit = rigid_fit(band)
-        cov = _covariance(fit.jac, fit.fun)
-        J = math.exp(fit.x[0]) * j0
-        Bd = math.exp(fit.x[1]) * j0
-        std = np.sqrt(np.diag(cov))
+    everywhere = np.ones_like(f, dtype=bool)
+    candidates: list[StructureFit] = []
 
-        def model(freq):
-            g = rigid_response(fit.x, freq)
-            return g, (g if frf.motor is not None else None)
+    for spring in (False, True):
+        for delay in (False, True):
+            fit = rigid_fit(everywhere, spring, delay)
+            cov = _covariance(fit.jac, fit.fun)
+            std = np.sqrt(np.diag(cov))
+            J, Bd = math.exp(fit.x[0]) * j0, math.exp(fit.x[1]) * j0
+            name = "rigid + spring to ground" if spring else "rigid"
+            rejected = None
+            ground = dead = None
+            if spring:
+                k = math.exp(fit.x[2]) * k0
+                ground = Estimate(k / lead ** 2, k / lead ** 2 * std[2], "N/m")
+                if not std[2] < 1.0 / 3.0:
+                    rejected = "the spring to ground is not resolved (below three standard deviations)"
+            if delay:
+                name += " + dead time"
+                dead = Estimate(float(fit.x[-1]) * step_s, float(std[-1]) * step_s, "s")
+                if not _resolved(dead.value, dead.std):
+                    rejected = rejected or "the dead time is not resolved (below three standard deviations)"
 
-        return AxisDynamics(J=Estimate(J, J * std[0], "kg m^2"), B_dynamic=Estimate(Bd, Bd * std[1], "N m s/rad"),
-                            resonance_frequency=None, resonance_damping=None, moving_mass=None,
-                            screw_stiffness=None, screw_damping=None, model=model,
-                            fitted_band_Hz=(float(f[0]), float(f[-1])),
-                            rms_log_residual=float(np.sqrt(np.mean(fit.fun ** 2))))
+            def model(freq, q=fit.x, spring=spring, delay=delay):
+                g = rigid_response(q, freq, spring, delay)
+                return g, (g if has_motor else None)
 
-    # two-mass: J, the table's share of J, anti-resonance, screw damping ratio, table damping
+            dyn = AxisDynamics(J=Estimate(J, J * std[0], units["J"]), B_dynamic=Estimate(Bd, Bd * std[1], units["B"]),
+                               resonance_frequency=None, resonance_damping=None, moving_mass=None,
+                               screw_stiffness=None, screw_damping=None, model=model, fitted_band_Hz=band,
+                               rms_log_residual=float(np.sqrt(np.mean(fit.fun ** 2))), ground_stiffness=ground,
+                               dead_time=dead, structure=name)
+            candidates.append(StructureFit(name, len(fit.x), fit.fun, _bic(fit.fun, len(fit.x)), rejected, dyn))
+
+    if peak >= 0 and normalised[peak] >= peak_ratio:
+        candidates += _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, normalised,
+                                           math.exp(first.x[0]) * j0, units, band, delay_bound)
+    usable = [c for c in candidates if c.rejected is None]
+    chosen = min(usable, key=lambda c: c.bic) if usable else candidates[0]
+    simplest = candidates[0]
+    if chosen is simplest:
+        reason = "no other structure lowers the information criterion with resolved terms"
+    else:
+        reason = (f"lowest Bayesian information criterion ({chosen.bic:.1f} against {simplest.bic:.1f} for a rigid "
+                  "axis) with every extra term resolved")
+    result = chosen.dynamics
+    result.structure = chosen.name
+    result.structure_reason = reason
+    result.candidates = [c.to_dict() for c in candidates]
+    return result
+
+
+def _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, normalised, J_first, units, band,
+                         delay_bound) -> list[StructureFit]:
+    """The two-mass axis (motor ``J_m``, table ``m``, screw ``k``, ``c``, a damper on the table), with and without a
+    dead time."""
+    from scipy.optimize import least_squares
+
     f_peak = f[peak]
-    if frf.motor is not None:
-        motor_norm = np.abs(frf.motor / rigid_response(first.x, f))
+    has_motor = frf.motor is not None
+    if has_motor:
+        rigid = K * lead / (-(2 * math.pi * f) ** 2 * J_first)
+        motor_norm = np.abs(frf.motor / rigid)
         below = (f < f_peak) & (f > 0.5 * f_peak)
         f_anti = f[below][np.argmin(motor_norm[below])] if below.any() else 0.95 * f_peak
         share0 = float(np.clip(1.0 - (f_anti / f_peak) ** 2, 0.02, 0.8))
@@ -439,7 +560,6 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
         share0 = 0.1
         f_anti = f_peak * math.sqrt(1.0 - share0)
     zeta0 = float(np.clip(0.5 / normalised[peak], 0.005, 0.5))
-    J_first = math.exp(first.x[0]) * j0
 
     def unpack(q: np.ndarray) -> tuple[float, float, float, float, float]:
         return (math.exp(q[0]) * J_first, 1.0 / (1.0 + math.exp(-q[1])), math.exp(q[2]) * 2 * math.pi * f_anti,
@@ -450,7 +570,8 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
     def response(q: np.ndarray, freq: np.ndarray) -> np.ndarray:
         J, share, omega_a, zeta_s, c_table = unpack(q)
         a, b = _two_mass_matrices(J, B_static, K, lead, share, omega_a, zeta_s, c_table)
-        return _zoh_response(a, b, outputs, freq, step_s)
+        g = _zoh_response(a, b, outputs, freq, step_s)
+        return g * np.exp(-2j * math.pi * freq * q[5] * step_s) if len(q) > 5 else g
 
     def residuals(q: np.ndarray) -> np.ndarray:
         model = response(q, f)
@@ -462,36 +583,53 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
         trial = least_squares(residuals, q0, x_scale=np.ones(5), max_nfev=400)
         if best is None or trial.cost < best.cost:
             best = trial
-    q = best.x
-    cov = _covariance(best.jac, best.fun)
+    with_delay = least_squares(residuals, np.append(best.x, 0.5), bounds=([-np.inf] * 5 + [0.0],
+                                                                          [np.inf] * 5 + [delay_bound]),
+                               max_nfev=400)
+    out = []
+    for fit in (best, with_delay):
+        q = fit.x
+        cov = _covariance(fit.jac, fit.fun)
 
-    def derived(p: np.ndarray) -> np.ndarray:
-        J, share, omega_a, zeta_s, c_table = unpack(p)
-        a, _ = _two_mass_matrices(J, B_static, K, lead, share, omega_a, zeta_s, c_table)
-        eig = np.linalg.eigvals(a)
-        mode = eig[np.argmax(np.abs(eig.imag))]
-        m = share * J / lead ** 2
-        k = m * omega_a ** 2
-        return np.array([J, abs(mode) / (2 * math.pi), -mode.real / abs(mode), m, k,
-                         2 * zeta_s * math.sqrt(k * m)])
+        def derived(p: np.ndarray) -> np.ndarray:
+            J, share, omega_a, zeta_s, c_table = unpack(p)
+            a, _ = _two_mass_matrices(J, B_static, K, lead, share, omega_a, zeta_s, c_table)
+            eig = np.linalg.eigvals(a)
+            mode = eig[np.argmax(np.abs(eig.imag))]
+            m = share * J / lead ** 2
+            k = m * omega_a ** 2
+            return np.array([J, abs(mode) / (2 * math.pi), -mode.real / abs(mode), m, k,
+                             2 * zeta_s * math.sqrt(k * m)])
 
-    values = derived(q)
-    stds = _propagate(derived, q, cov)
-    J, fr, zr, m, k, c = values
-    has_motor = frf.motor is not None
+        values = derived(q)
+        stds = _propagate(derived, q, cov)
+        J, fr, zr, m, k, c = values
+        name = "two-mass"
+        rejected = None
+        if not band[0] <= fr <= band[1]:
+            rejected = (f"its resonance ({fr:.4g} Hz) lies outside the excited band ({band[0]:g}-{band[1]:g} Hz)")
+        dead = None
+        if len(q) > 5:
+            name += " + dead time"
+            dead = Estimate(float(q[5]) * step_s, float(math.sqrt(max(cov[5, 5], 0.0))) * step_s, "s")
+            if not _resolved(dead.value, dead.std):
+                rejected = rejected or "the dead time is not resolved (below three standard deviations)"
 
-    def model(freq):
-        g = response(q, freq)
-        return g[0], (g[1] if has_motor else None)
+        def model(freq, q=q):
+            g = response(q, freq)
+            return g[0], (g[1] if has_motor else None)
 
-    bd = B_static + p_table_damping(unpack(q)[4], lead)
-    return AxisDynamics(J=Estimate(J, stds[0], "kg m^2"), B_dynamic=Estimate(bd, 0.0, "N m s/rad"),
-                        resonance_frequency=Estimate(fr, stds[1], "Hz"), resonance_damping=Estimate(zr, stds[2], ""),
-                        moving_mass=Estimate(m, stds[3], "kg") if has_motor else None,
-                        screw_stiffness=Estimate(k, stds[4], "N/m") if has_motor else None,
-                        screw_damping=Estimate(c, stds[5], "N s/m") if has_motor else None,
-                        model=model, fitted_band_Hz=(float(f[0]), float(f[-1])),
-                        rms_log_residual=float(np.sqrt(np.mean(best.fun ** 2))))
+        bd = B_static + p_table_damping(unpack(q)[4], lead)
+        dyn = AxisDynamics(J=Estimate(J, stds[0], units["J"]), B_dynamic=Estimate(bd, 0.0, units["B"]),
+                           resonance_frequency=Estimate(fr, stds[1], "Hz"),
+                           resonance_damping=Estimate(zr, stds[2], ""),
+                           moving_mass=Estimate(m, stds[3], "kg") if has_motor else None,
+                           screw_stiffness=Estimate(k, stds[4], "N/m") if has_motor else None,
+                           screw_damping=Estimate(c, stds[5], "N s/m") if has_motor else None,
+                           model=model, fitted_band_Hz=band,
+                           rms_log_residual=float(np.sqrt(np.mean(fit.fun ** 2))), dead_time=dead, structure=name)
+        out.append(StructureFit(name, len(q), fit.fun, _bic(fit.fun, len(q)), rejected, dyn))
+    return out
 
 
 def p_table_damping(c_table_N_s_m: float, lead: float) -> float:
@@ -502,11 +640,13 @@ def p_table_damping(c_table_N_s_m: float, lead: float) -> float:
 # -- encoder and noise ------------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class SensorEstimate:
-    """Resolution and noise of one position measurement; ``resolution`` is ``None`` when the readings show no grid."""
+    """Resolution, noise and drift of one position measurement; ``resolution`` is ``None`` when the readings
+    show no grid, ``drift_at_rest`` is ``None`` when the rest shows no trend beyond three standard deviations."""
 
     resolution: Estimate | None
     noise_at_rest: Estimate
     finest_step: float
+    drift_at_rest: Estimate | None = None
 
     def reading_std(self) -> float:
         """Standard deviation of one reading: quantisation (``resolution / sqrt(12)``) and noise at rest."""
@@ -515,8 +655,13 @@ class SensorEstimate:
         return math.hypot(q, noise)
 
 
-def sensor_estimate(values: np.ndarray, rest: np.ndarray | None, unit: str) -> SensorEstimate:
-    """The grid of ``values`` (readings while the axis creeps slowly) and the scatter of ``rest`` (at rest)."""
+def sensor_estimate(values: np.ndarray, rest: np.ndarray | None, unit: str, step_s: float = 1e-3) -> SensorEstimate:
+    """The grid of ``values`` (readings while the axis creeps slowly) and the scatter and trend of ``rest``.
+
+    The rest's readings (one per ``step_s``) are fitted with a straight line: a slope beyond three standard
+    deviations is the drift at rest [``unit``/s], and the noise at rest is the scatter about that line (a drift
+    is not noise).
+    """
     values = np.asarray(values, dtype=float)
     levels = np.unique(values)
     steps = np.diff(levels)
@@ -529,18 +674,76 @@ def sensor_estimate(values: np.ndarray, rest: np.ndarray | None, unit: str) -> S
         if np.max(np.abs(counts - np.round(counts))) < 0.02 and np.median(steps) < 3.5 * q:
             spread = steps[steps < 1.5 * finest]
             resolution = Estimate(q, float(spread.std() / math.sqrt(len(spread))), unit)
-    if rest is not None and len(rest) > 1:
-        noise = float(np.std(rest))
+    drift = None
+    if rest is not None and len(rest) > 3:
+        rest = np.asarray(rest, dtype=float)
+        t = (np.arange(len(rest)) - 0.5 * (len(rest) - 1)) * step_s
+        slope, intercept = np.polyfit(t, rest, 1)
+        scatter = rest - (slope * t + intercept)
+        slope_std = float(np.std(scatter, ddof=2) / math.sqrt(float(t @ t)))
+        if abs(slope) > 3.0 * slope_std and np.ptp(rest) > 0:
+            drift = Estimate(float(slope), slope_std, f"{unit}/s")
+            noise = float(np.std(scatter, ddof=2))
+        else:
+            noise = float(np.std(rest))
         noise_std = noise / math.sqrt(2 * (len(rest) - 1))
     else:
         noise, noise_std = math.nan, math.nan
-    return SensorEstimate(resolution=resolution, noise_at_rest=Estimate(noise, noise_std, unit), finest_step=finest)
+    return SensorEstimate(resolution=resolution, noise_at_rest=Estimate(noise, noise_std, unit), finest_step=finest,
+                          drift_at_rest=drift)
+
+
+# -- backlash ---------------------------------------------------------------------------------------------------
+def fit_backlash(record: AxisRecord, friction: FrictionFit, screw_stiffness_N_m: Estimate | None,
+                 lead_m_per_rad: float) -> Estimate | None:
+    """Lost motion at a reversal [m]: the jump of the motor's lead (motor angle times the lead minus the table's
+    position) between the jogs in the two directions, less the screw's deflection under the friction it carries.
+
+    In each jog window the screw pushes the table against the friction at the table's speed,
+    ``F = sign(v) g(v) + F_0`` (the jogs' force less its viscous part, which acts at the motor), so the motor
+    leads by ``d_0 + sign(v) b / 2 + F / k``; ``b`` is fitted to the windows by least squares. Needs a motor
+    encoder and the screw stiffness ``k`` (``None`` otherwise); the stiffness's uncertainty is propagated.
+    """
+    motor = record.column("motor_angle")
+    if motor is None or screw_stiffness_N_m is None or screw_stiffness_N_m.value <= 0:
+        return None
+    table = record.column("position")
+    lead_minus_table = lead_m_per_rad * motor - table
+    signs, offsets, forces = [], [], []
+    for window in record.profile.windows:
+        if window.kind != "jog":
+            continue
+        sl = record.indices(window)
+        if sl.stop - sl.start < 10:
+            continue
+        v = window.speed_m_s
+        signs.append(math.copysign(1.0, v))
+        offsets.append(float(np.mean(lead_minus_table[sl])))
+        forces.append(float(friction.force_N(np.array([v]))[0] - friction.viscous.value * v))
+    if len(signs) < 4 or len(set(signs)) < 2:
+        return None
+    signs_a, offsets_a, forces_a = np.array(signs), np.array(offsets), np.array(forces)
+
+    def solve(k: float) -> tuple[float, float]:
+        a = np.column_stack([np.ones_like(signs_a), 0.5 * signs_a])
+        y = offsets_a - forces_a / k
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        residual = y - a @ coef
+        cov = np.linalg.pinv(a.T @ a) * max(float(residual @ residual) / max(len(y) - 2, 1), 1e-30)
+        return float(coef[1]), float(math.sqrt(cov[1, 1]))
+
+    k = screw_stiffness_N_m.value
+    b, b_std = solve(k)
+    dk = max(screw_stiffness_N_m.std, 1e-9 * k)
+    sensitivity = (solve(k + dk)[0] - b) / dk
+    std = math.hypot(b_std, sensitivity * screw_stiffness_N_m.std)
+    return Estimate(b, std, "m")
 
 
 # -- one axis --------------------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class AxisIdentification:
-    """Everything identified on one axis."""
+    """Everything identified on one axis (``kind``: ``"rotary"`` or ``"linear"``, for the units)."""
 
     axis: str
     K: float
@@ -552,30 +755,42 @@ class AxisIdentification:
     frf: FrequencyResponse
     table_sensor: SensorEstimate
     motor_sensor: SensorEstimate | None
+    kind: str = "rotary"
+    backlash: Estimate | None = None
 
 
-def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float) -> AxisIdentification:
-    """Friction, ``J`` and ``B``, the first resonance and the sensors of one axis from its record."""
+#: Units of J and B per kind of axis.
+NOMINAL_UNITS = {"rotary": {"J": "kg m^2", "B": "N m s/rad"}, "linear": {"J": "kg", "B": "N s/m"}}
+
+
+def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str = "rotary") -> AxisIdentification:
+    """Friction, ``J`` and ``B``, the model structure (spring to ground, first resonance, dead time), backlash and
+    the sensors of one axis from its record."""
+    units = NOMINAL_UNITS[kind]
     force_per_volt = K / lead_m_per_rad
-    friction = fit_friction(friction_points(record, force_per_volt))
     lead2 = lead_m_per_rad ** 2
-    B = Estimate(max(friction.viscous.value * lead2, 0.0), friction.viscous.std * lead2, "N m s/rad")
     slow = [w for w in record.profile.windows if w.kind == "jog"]
     slowest = min(abs(w.speed_m_s) for w in slow)
     creep = np.concatenate([record.column("position")[record.indices(w)] for w in slow
                             if abs(w.speed_m_s) <= 2 * slowest])
     rest_windows = [w for w in record.profile.windows if w.kind == "rest"]
     rest = record.column("position")[record.indices(rest_windows[0])] if rest_windows else None
-    table = sensor_estimate(creep, rest, "m")
+    table = sensor_estimate(creep, rest, "m", record.step_s)
     motor_sensor = None
     theta = record.column("motor_angle")
     if theta is not None:
         creep_m = np.concatenate([theta[record.indices(w)] for w in slow if abs(w.speed_m_s) <= 2 * slowest])
         rest_m = theta[record.indices(rest_windows[0])] if rest_windows else None
-        motor_sensor = sensor_estimate(creep_m, rest_m, "rad")
+        motor_sensor = sensor_estimate(creep_m, rest_m, "rad", record.step_s)
     frf = frequency_response(record, lead_m_per_rad, table.reading_std(),
                              lead_m_per_rad * motor_sensor.reading_std() if motor_sensor else 0.0)
-    dynamics = fit_dynamics(frf, K, lead_m_per_rad, B.value, record.step_s)
+    first = fit_friction(friction_points(record, force_per_volt))
+    dynamics = fit_dynamics(frf, K, lead_m_per_rad, max(first.viscous.value * lead2, 0.0), record.step_s,
+                            units=units)
+    ground = dynamics.ground_stiffness.value if dynamics.ground_stiffness is not None else 0.0
+    friction = fit_friction(friction_points(record, force_per_volt, dynamics.J.value / lead2, ground))
+    B = Estimate(max(friction.viscous.value * lead2, 0.0), friction.viscous.std * lead2, units["B"])
     presliding, _ = fit_presliding(record, friction, force_per_volt, dynamics.J.value, lead_m_per_rad)
+    backlash = fit_backlash(record, friction, dynamics.screw_stiffness, lead_m_per_rad)
     return AxisIdentification(record.axis, K, lead_m_per_rad, friction, presliding, B, dynamics, frf, table,
-                              motor_sensor)
+                              motor_sensor, kind=kind, backlash=backlash)

@@ -18,6 +18,7 @@ import numpy as np
 from cosim.control.mechanics import AxisMechanics, PlantMechanics, table_key
 from cosim.control.nominal import NominalAxis, NominalPlant
 from cosim.errors import ConfigError
+from cosim.identify import gates
 from cosim.identify.estimators import AxisIdentification, Estimate
 from cosim.identify.experiments import AxisRecord
 
@@ -26,20 +27,43 @@ def _est(e: Estimate | None) -> dict[str, Any] | None:
     return None if e is None else e.to_dict()
 
 
+#: Estimate name (gates.estimates) -> AxisMechanics field, for what [mechanics] holds.
+MECHANICS_FIELDS = {"coulomb_friction": "coulomb_friction", "static_friction": "static_friction",
+                    "stribeck_velocity": "stribeck_velocity", "presliding_travel": "presliding_travel",
+                    "moving_mass": "moving_mass", "screw_stiffness": "screw_stiffness",
+                    "screw_damping": "screw_damping", "resonance_frequency": "resonance_frequency",
+                    "resonance_damping": "resonance_damping", "ground_stiffness": "ground_stiffness",
+                    "dead_time": "dead_time", "backlash": "backlash"}
+
+
 def axis_mechanics(result: AxisIdentification) -> AxisMechanics:
-    """What the experiments measured of the axis's mechanics (forces at the table, SI)."""
-    fr, dyn = result.friction, result.dynamics
+    """What the experiments measured of the axis's mechanics (forces at the table, SI): the estimates that pass
+    their gates, 0 for those below detection, unknown for the rest."""
+    verdicts = gates.axis_verdicts(result)
+    values: dict[str, float | None] = {"viscous_friction": 0.0}  # all viscous friction measured is in the nominal B
+    for name, estimate in gates.estimates(result).items():
+        field = MECHANICS_FIELDS.get(name)
+        verdict = verdicts.get(name)
+        if field is None or estimate is None or verdict is None:
+            continue
+        if verdict.measured:
+            values[field] = float(estimate.value)
+        elif verdict.status == gates.BELOW_DETECTION:
+            values[field] = 0.0
+    if values.get("coulomb_friction") == 0.0:  # nothing to build a Stribeck curve on
+        values.pop("static_friction", None)
+        values.pop("stribeck_velocity", None)
+    return AxisMechanics(**values)
 
-    def value(e: Estimate | None) -> float | None:
-        return None if e is None else float(max(e.value, 0.0))
 
-    return AxisMechanics(
-        coulomb_friction=value(fr.coulomb), static_friction=value(fr.static),
-        stribeck_velocity=value(fr.stribeck_velocity), presliding_travel=value(result.presliding),
-        viscous_friction=0.0,  # all viscous friction measured is in the nominal B
-        moving_mass=value(dyn.moving_mass), screw_stiffness=value(dyn.screw_stiffness),
-        screw_damping=value(dyn.screw_damping), resonance_frequency=value(dyn.resonance_frequency),
-        resonance_damping=value(dyn.resonance_damping))
+def nominal_axis(result: AxisIdentification, prior: NominalAxis) -> NominalAxis:
+    """J and B measured where they pass their gates (B below detection: 0), else the prior's; K, lead and u_max
+    given."""
+    verdicts = gates.axis_verdicts(result)
+    J = float(result.dynamics.J.value) if verdicts["J"].measured else prior.J
+    b = verdicts["B"]
+    B = float(result.B.value) if b.measured else (0.0 if b.status == gates.BELOW_DETECTION else prior.B)
+    return NominalAxis(J=J, B=B, K=prior.K, lead_m_per_rad=prior.lead_m_per_rad, u_max=prior.u_max)
 
 
 def identified_plant(results: dict[str, AxisIdentification], prior: NominalPlant) -> NominalPlant:
@@ -49,50 +73,72 @@ def identified_plant(results: dict[str, AxisIdentification], prior: NominalPlant
     for name in ("x", "y"):
         base = getattr(prior, name)
         if name in results:
-            r = results[name]
-            axes[name] = NominalAxis(J=float(r.dynamics.J.value), B=float(r.B.value), K=base.K,
-                                     lead_m_per_rad=base.lead_m_per_rad, u_max=base.u_max)
-            mechanics[name] = axis_mechanics(r)
+            axes[name] = nominal_axis(results[name], base)
+            mechanics[name] = axis_mechanics(results[name])
         else:
             axes[name] = base
             mechanics[name] = AxisMechanics()
     return NominalPlant(x=axes["x"], y=axes["y"], mechanics=PlantMechanics(**mechanics))
 
 
+def identification_warnings(results: dict[str, AxisIdentification]) -> list[str]:
+    """Every warning of every axis (an estimate not resolved, a drift at rest), one sentence each."""
+    return [w for name, r in results.items() for w in gates.axis_warnings(name, r, gates.axis_verdicts(r))]
+
+
 def axis_json(result: AxisIdentification, record: AxisRecord) -> dict[str, Any]:
     fr, dyn = result.friction, result.dynamics
     lead = result.lead_m_per_rad
+    verdicts = gates.axis_verdicts(result)
 
     def sensor(s):
         if s is None:
             return None
         return {"resolution": _est(s.resolution), "noise_at_rest": _est(s.noise_at_rest),
-                "finest_step": s.finest_step}
+                "drift_at_rest": _est(s.drift_at_rest), "finest_step": s.finest_step}
+
+    def gated(name: str, e: Estimate | None) -> dict[str, Any] | None:
+        if e is None:
+            return None
+        return {**e.to_dict(), **(verdicts[name].to_dict() if name in verdicts else {})}
 
     return {
-        "J": _est(dyn.J), "B": _est(result.B),
+        "J": gated("J", dyn.J), "B": gated("B", result.B),
         "K_given": result.K, "lead_m_per_rad_given": lead,
-        "coulomb_friction": _est(fr.coulomb), "static_friction": _est(fr.static),
-        "stribeck_velocity": _est(fr.stribeck_velocity), "presliding_travel": _est(result.presliding),
+        "coulomb_friction": gated("coulomb_friction", fr.coulomb),
+        "static_friction": gated("static_friction", fr.static),
+        "stribeck_velocity": gated("stribeck_velocity", fr.stribeck_velocity),
+        "presliding_travel": gated("presliding_travel", result.presliding),
         "viscous_friction_at_table": _est(fr.viscous),
         "friction_offset": _est(fr.offset), "friction_fit_rms_N": fr.rms_residual_N,
         "friction_points": {"velocity_m_s": fr.points.velocity_m_s.tolist(), "force_N": fr.points.force_N.tolist(),
                             "force_std_N": fr.points.force_std_N.tolist()},
-        "resonance_frequency": _est(dyn.resonance_frequency), "resonance_damping": _est(dyn.resonance_damping),
-        "moving_mass": _est(dyn.moving_mass), "screw_stiffness": _est(dyn.screw_stiffness),
-        "screw_damping": _est(dyn.screw_damping),
+        "resonance_frequency": gated("resonance_frequency", dyn.resonance_frequency),
+        "resonance_damping": gated("resonance_damping", dyn.resonance_damping),
+        "moving_mass": gated("moving_mass", dyn.moving_mass),
+        "screw_stiffness": gated("screw_stiffness", dyn.screw_stiffness),
+        "screw_damping": gated("screw_damping", dyn.screw_damping),
+        "ground_stiffness": gated("ground_stiffness", dyn.ground_stiffness),
+        "dead_time": gated("dead_time", dyn.dead_time),
+        "backlash": gated("backlash", result.backlash),
         "damping_while_sliding": _est(dyn.B_dynamic),
+        "model_structure": {"chosen": dyn.structure, "reason": dyn.structure_reason, "criterion": "BIC",
+                            "candidates": dyn.candidates},
         "frequency_response_fit": {"band_Hz": list(dyn.fitted_band_Hz), "rms_weighted_log_residual":
-                                   dyn.rms_log_residual, "lines": len(result.frf.frequency_Hz),
+                                   dyn.rms_log_residual, "residual_limit": gates.MAX_FIT_RESIDUAL,
+                                   "lines": len(result.frf.frequency_Hz),
                                    "motor_encoder": result.frf.motor is not None},
         "table_encoder": sensor(result.table_sensor), "motor_encoder": sensor(result.motor_sensor),
+        "warnings": gates.axis_warnings(result.axis, result, verdicts),
         "experiment": {"simulated_s": record.simulated_s, "wall_s": record.wall_time_s,
-                       "frf_speed_m_s": record.frf_speed_m_s,
+                       "frf_speed_m_s": record.frf_speed_m_s, "jog_accel_m_s2": record.profile.accel_m_s2,
                        "jog_speeds_m_s": sorted({abs(w.speed_m_s) for w in record.profile.windows if w.kind == "jog"}),
                        "multisine": {"period_s": record.multisine.period_s,
                                      "band_Hz": [float(record.multisine.frequencies_Hz[0]),
                                                  float(record.multisine.frequencies_Hz[-1])],
                                      "line_amplitude_V": record.multisine.amplitude_V,
+                                     "rms_V": record.multisine.amplitude_V * math.sqrt(
+                                         len(record.multisine.harmonics) / 2.0),
                                      "lines": len(record.multisine.harmonics)},
                        "position_range_m": [float(record.column("position").min()),
                                             float(record.column("position").max())],
@@ -105,46 +151,104 @@ def _number(value: float) -> str:
 
 
 def toml_text(plant: NominalPlant, kind: str, results: dict[str, AxisIdentification], header: list[str]) -> str:
-    """``identified.toml``: ``[nominal]`` and ``[mechanics]`` with each measured value's uncertainty as a comment."""
+    """``identified.toml``: ``[nominal]`` and ``[mechanics]`` with each measured value's uncertainty as a comment,
+    and a comment for each estimate not resolved (with the reason) or below detection (with the limit)."""
     lines = [f"# {h}" for h in header] + ["", "[nominal]", f'kind = "{kind}"']
 
     def entry(key: str, value: float, note: str = "") -> str:
         return f"{key} = {_number(value)}" + (f"   # {note}" if note else "")
 
-    def pm(e: Estimate | None) -> str:
-        return "" if e is None else f"+- {e.std:.2g} (1 sigma, measured)"
+    def note(e: Estimate | None, verdict: gates.Verdict | None) -> str:
+        if e is None:
+            return ""
+        if verdict is None or verdict.measured:
+            return f"+- {e.std:.2g} (1 sigma, measured)"
+        if verdict.status == gates.BELOW_DETECTION:
+            return f"below detection (limit {verdict.detection_limit:.2g}, 3 sigma)"
+        return f"not resolved, prior kept: {verdict.reason}"
 
     for name in ("x", "y"):
         axis = getattr(plant, name)
         r = results.get(name)
+        v = gates.axis_verdicts(r) if r else {}
+        j_note = note(r.dynamics.J, v["J"]) if r else "not measured: prior"
+        b_note = note(r.B, v["B"]) if r else "not measured: prior"
         if kind == "rotary":
-            lines.append(entry(f"J_{name}", axis.J, pm(r.dynamics.J) if r else "not measured: prior"))
-            lines.append(entry(f"B_{name}", axis.B, pm(r.B) if r else "not measured: prior"))
+            lines.append(entry(f"J_{name}", axis.J, j_note))
+            lines.append(entry(f"B_{name}", axis.B, b_note))
             lines.append(entry(f"K_{name}", axis.K, "given"))
         else:
-            lines.append(entry(f"mass_{name}", axis.J, pm(r.dynamics.J) if r else "not measured: prior"))
-            lines.append(entry(f"damping_{name}", axis.B, pm(r.B) if r else "not measured: prior"))
+            lines.append(entry(f"mass_{name}", axis.J, j_note))
+            lines.append(entry(f"damping_{name}", axis.B, b_note))
             lines.append(entry(f"force_constant_{name}", axis.K, "given"))
     if kind == "rotary":
         lines.append(entry("lead_m_per_rad", plant.x.lead_m_per_rad, "given"))
     lines.append(entry("u_max", plant.x.u_max, "given"))
     lines += ["", "[mechanics]   # forces at the table; a key left out was not measured (unknown)"]
-    uncertainty = {}
+    notes: dict[str, str] = {}
+    left_out: list[str] = []
     for name, r in results.items():
-        fr, dyn = r.friction, r.dynamics
-        uncertainty.update({
-            table_key("coulomb_friction", name): fr.coulomb, table_key("static_friction", name): fr.static,
-            table_key("stribeck_velocity", name): fr.stribeck_velocity,
-            table_key("presliding_travel", name): r.presliding,
-            table_key("moving_mass", name): dyn.moving_mass, table_key("screw_stiffness", name): dyn.screw_stiffness,
-            table_key("screw_damping", name): dyn.screw_damping,
-            table_key("resonance_frequency", name): dyn.resonance_frequency,
-            table_key("resonance_damping", name): dyn.resonance_damping})
+        verdicts = gates.axis_verdicts(r)
+        for field, e in gates.estimates(r).items():
+            if field not in MECHANICS_FIELDS or e is None:
+                continue
+            key = table_key(MECHANICS_FIELDS[field], name)
+            verdict = verdicts.get(field)
+            if verdict is not None and verdict.status == gates.NOT_RESOLVED:
+                left_out.append(f"# {key} left out: not resolved, {verdict.reason}")
+            else:
+                notes[key] = note(e, verdict)
     for key, value in plant.mechanics.to_table().items():
-        note = pm(uncertainty.get(key)) if key in uncertainty else ""
+        text = notes.get(key, "")
         if key.startswith("viscous_friction"):
-            note = "all viscous friction measured is in the nominal B"
-        lines.append(entry(key, value, note))
+            text = "all viscous friction measured is in the nominal B"
+        lines.append(entry(key, value, text))
+    lines += left_out
+    return "\n".join(lines) + "\n"
+
+
+def summary_text(results: dict[str, AxisIdentification], simulated_s: float, wall_s: float, out: Path) -> str:
+    """The console summary: each estimate with its uncertainty, or why it is not written, then the warnings."""
+
+    def fmt(e: Estimate | None, verdict: gates.Verdict | None, scale: float = 1.0, unit: str = "") -> str:
+        if e is None:
+            return "not resolved"
+        text = f"{e.value * scale:.4g} +- {e.std * scale:.2g} {unit}".rstrip()
+        if verdict is None or verdict.measured:
+            return text
+        if verdict.status == gates.BELOW_DETECTION:
+            return f"0 (below detection, limit {verdict.detection_limit * scale:.2g} {unit})".replace(" )", ")")
+        return f"not resolved ({text}: {verdict.reason})"
+
+    lines = []
+    for a, r in results.items():
+        d, f = r.dynamics, r.friction
+        v = gates.axis_verdicts(r)
+        linear = r.kind == "linear"
+        resonance = fmt(d.resonance_frequency, v.get("resonance_frequency"), 1, "Hz")
+        if d.resonance_frequency is None:
+            resonance += f" (none below {r.frf.frequency_Hz[-1]:.0f} Hz)"
+        elif d.resonance_damping is not None:
+            resonance += f", damping {fmt(d.resonance_damping, v.get('resonance_damping'))}"
+        drift = r.table_sensor.drift_at_rest
+        lines += [f"axis {a}: {d.structure} ({d.structure_reason})",
+                  f"  {'mass' if linear else 'J':19s} {fmt(d.J, v['J'], 1, d.J.unit)}",
+                  f"  {'damping' if linear else 'B':19s} {fmt(r.B, v['B'], 1, r.B.unit)}",
+                  f"  Coulomb friction    {fmt(f.coulomb, v['coulomb_friction'], 1, 'N')}",
+                  f"  static friction     {fmt(f.static, v.get('static_friction'), 1, 'N')}",
+                  f"  Stribeck velocity   {fmt(f.stribeck_velocity, v.get('stribeck_velocity'), 1e3, 'mm/s')}",
+                  f"  pre-sliding travel  {fmt(r.presliding, v.get('presliding_travel'), 1e6, 'um')}",
+                  f"  first resonance     {resonance}",
+                  f"  moving mass         {fmt(d.moving_mass, v.get('moving_mass'), 1, 'kg')}",
+                  f"  screw stiffness     {fmt(d.screw_stiffness, v.get('screw_stiffness'), 1e-6, 'N/um')}",
+                  f"  backlash            {fmt(r.backlash, v.get('backlash'), 1e6, 'um')}",
+                  f"  spring to ground    {fmt(d.ground_stiffness, v.get('ground_stiffness'), 1, 'N/m')}",
+                  f"  dead time           {fmt(d.dead_time, v.get('dead_time'), 1e3, 'ms')}",
+                  f"  table encoder       resolution {fmt(r.table_sensor.resolution, None, 1e6, 'um')}, noise at "
+                  f"rest {r.table_sensor.noise_at_rest.value * 1e6:.3g} um"
+                  + (f", drift at rest {drift.value * 1e6:.3g} +- {drift.std * 1e6:.2g} um/s" if drift else "")]
+    lines += [f"warning: {w}" for w in identification_warnings(results)]
+    lines.append(f"{simulated_s:.2f} s simulated, {wall_s:.2f} s in all -> {out}")
     return "\n".join(lines) + "\n"
 
 
@@ -243,7 +347,8 @@ def plot_bode(path: Path, results: dict[str, AxisIdentification]) -> None:
             ph.semilogx(f, np.angle(r.frf.motor, deg=True), ".", ms=3, color="C1")
             ph.semilogx(dense, np.angle(motor_fit, deg=True), "-", color="C1", lw=1)
         res = r.dynamics.resonance_frequency
-        title = f"axis {name}: J = {r.dynamics.J.value:.4g} kg m2, B = {r.B.value:.3g} N m s/rad"
+        title = (f"axis {name} ({r.dynamics.structure}): J = {r.dynamics.J.value:.4g} {r.dynamics.J.unit}, "
+                 f"B = {r.B.value:.3g} {r.B.unit}")
         if res is not None:
             for a in (mag, ph):
                 a.axvline(res.value, color="grey", ls=":", lw=1)
