@@ -92,7 +92,11 @@ def test_identified_toml_is_a_plant_files_nominal_and_mechanics(changed_plant):
     assert plant.mechanics.y.screw_stiffness == pytest.approx(data["axes"]["y"]["screw_stiffness"]["value"],
                                                               rel=1e-5)
     assert plant.mechanics.x.viscous_friction == 0.0  # all of it is in B
-    assert plant.mechanics.x.backlash is None  # not measured: unknown
+    for a in "xy":  # the motor encoder measures the backlash, in the key 2dof's compensation reads
+        backlash = data["axes"][a]["backlash"]
+        assert backlash["status"] == "measured", backlash
+        assert abs(backlash["value"] - BACKLASH_M) <= 3 * backlash["std"], backlash
+        assert getattr(plant.mechanics, a).backlash == pytest.approx(backlash["value"], rel=1e-5)
     for name in ("bode.png", "friction.png", "timeseries.png", "experiments.npz"):
         assert (out / name).stat().st_size > 0
 

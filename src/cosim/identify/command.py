@@ -194,7 +194,7 @@ def _handler(args: argparse.Namespace) -> int:
     nominal = parse_assignments(args.nominal, "--nominal")
     axes = tuple(a.strip() for a in args.axes.split(",") if a.strip())
     settings = ExperimentSettings(travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
-                                  loop_bandwidth_Hz=args.loop_bandwidth)
+                                  jog_accel_m_s2=args.jog_accel, loop_bandwidth_Hz=args.loop_bandwidth)
     opener = fmu_source(args.fmu, params, nominal) if args.fmu is not None else plant_file_source(
         args.plant, params, nominal)
     with opener as source:
@@ -221,8 +221,12 @@ def register_cli(subparsers: Any) -> None:
     p.add_argument("--travel", type=float, default=0.1, metavar="M",
                    help="travel the experiments may use, centred on the start position [m] (default 0.1)")
     p.add_argument("--step", type=float, default=1e-3, help="communication step and sample time [s] (default 0.001)")
-    p.add_argument("--excitation", type=float, default=0.003, metavar="FRACTION",
-                   help="RMS of the multisine as a fraction of u_max (default 0.003: small enough not to open the backlash of a screw preloaded only by friction)")
+    p.add_argument("--excitation", type=float, default=None, metavar="FRACTION",
+                   help="RMS of the multisine as a fraction of u_max (default: what gives the prior model an RMS "
+                        "acceleration of 0.05 m/s^2, within 0.0005-0.1)")
+    p.add_argument("--jog-accel", type=float, default=None, metavar="M_S2",
+                   help="acceleration of the jogs [m/s^2] (default: a fifth of what u_max gives the prior model, "
+                        "at most 2)")
     p.add_argument("--loop-bandwidth", type=float, default=8.0, metavar="HZ",
                    help="bandwidth of the experiment's position loop [Hz] (default 8)")
     p.add_argument("--out", type=Path, default=Path("identified"), help="output folder (default identified)")

@@ -39,8 +39,9 @@ class ExperimentSettings:
     jog_speeds_m_s : tuple of float or None
         Jog speeds [m/s], each run in both directions; ``None``: 0.5 mm/s doubling up to what the drive
         and the travel allow (at most 128 mm/s).
-    jog_accel_m_s2 : float
-        Acceleration of the jogs [m/s^2].
+    jog_accel_m_s2 : float or None
+        Acceleration of the jogs [m/s^2]; ``None``: a fifth of what the command limit gives the prior model
+        (``K lead u_max / J``), at most 2 m/s^2.
     jog_settle_m : float
         Travel given to the friction to settle after reaching a jog speed, before the window [m]
         (at least ``min_window_s``).
@@ -55,8 +56,11 @@ class ExperimentSettings:
         Period of the multisine [s]: its frequency resolution is ``1/frf_period_s``.
     frf_f_min_Hz, frf_f_max_Hz : float or None
         Lowest and highest excited frequency [Hz]; ``None`` for the highest: 80 % of the Nyquist frequency.
-    excitation_fraction : float
-        RMS of the multisine as a fraction of the command limit.
+    excitation_fraction : float or None
+        RMS of the multisine as a fraction of the command limit; ``None``: the fraction that gives the prior model
+        an RMS acceleration of ``excitation_accel_m_s2``, within 0.0005-0.1.
+    excitation_accel_m_s2 : float
+        RMS acceleration of the multisine on the prior model when ``excitation_fraction`` is ``None`` [m/s^2].
     loop_bandwidth_Hz : float
         Bandwidth of the experiment's position loop, designed from the prior nominal model [Hz].
     """
@@ -65,7 +69,7 @@ class ExperimentSettings:
     step_s: float = 1e-3
     rest_s: float = 0.3
     jog_speeds_m_s: tuple[float, ...] | None = None
-    jog_accel_m_s2: float = 2.0
+    jog_accel_m_s2: float | None = None
     jog_settle_m: float = 1e-4
     jog_window_m: float = 1e-4
     min_window_s: float = 0.1
@@ -73,18 +77,22 @@ class ExperimentSettings:
     frf_period_s: float = 0.5
     frf_f_min_Hz: float = 2.0
     frf_f_max_Hz: float | None = None
-    excitation_fraction: float = 0.003
+    excitation_fraction: float | None = None
+    excitation_accel_m_s2: float = 0.05
     loop_bandwidth_Hz: float = 8.0
 
     def __post_init__(self) -> None:
         for name in ("travel_m", "step_s", "jog_accel_m_s2", "jog_settle_m", "jog_window_m", "min_window_s",
-                     "frf_period_s", "frf_f_min_Hz", "excitation_fraction", "loop_bandwidth_Hz"):
+                     "frf_period_s", "frf_f_min_Hz", "excitation_fraction", "excitation_accel_m_s2",
+                     "loop_bandwidth_Hz"):
             value = getattr(self, name)
+            if value is None and name in ("jog_accel_m_s2", "excitation_fraction"):
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"identification setting {name} must be a positive number, got {value!r}")
         if self.rest_s < 0:
             raise ConfigError(f"identification setting rest_s must be >= 0, got {self.rest_s!r}")
-        if self.excitation_fraction > 0.5:
+        if self.excitation_fraction is not None and self.excitation_fraction > 0.5:
             raise ConfigError("the excitation must stay within half the command limit (excitation_fraction <= 0.5)")
         if self.jog_speeds_m_s is not None and (not self.jog_speeds_m_s or
                                                 any(not (v > 0 and math.isfinite(v)) for v in self.jog_speeds_m_s)):
@@ -93,6 +101,16 @@ class ExperimentSettings:
     @property
     def nyquist_Hz(self) -> float:
         return 0.5 / self.step_s
+
+    def for_axis(self, axis: NominalAxis) -> "ExperimentSettings":
+        """These settings with the jog acceleration and the excitation sized for ``axis`` where they are ``None``
+        (from the prior's ``J``, ``K``, lead and ``u_max``)."""
+        drive_accel = axis.K * axis.lead_m_per_rad * axis.u_max / axis.J  # [m/s^2] at the full command
+        accel = self.jog_accel_m_s2 if self.jog_accel_m_s2 is not None else min(2.0, 0.2 * drive_accel)
+        fraction = self.excitation_fraction
+        if fraction is None:
+            fraction = min(max(self.excitation_accel_m_s2 / drive_accel, 5e-4), 0.1)
+        return dataclasses.replace(self, jog_accel_m_s2=accel, excitation_fraction=fraction)
 
     def frf_band_Hz(self) -> tuple[float, float]:
         high = self.frf_f_max_Hz if self.frf_f_max_Hz is not None else 0.8 * self.nyquist_Hz
@@ -525,6 +543,7 @@ def run_axis_experiment(axis_name: str, make_plant: Callable[[], Plant], paramet
         The plant failed during the experiment (the message says when).
     """
     axis = getattr(nominal, axis_name)
+    settings = settings.for_axis(axis)
     profile, multisine, frf_speed = build_profile(axis_name, axis, start_point_m, settings)
     controller = ExperimentController(settings.step_s, nominal, profile, multisine,
                                       2.0 * math.pi * settings.loop_bandwidth_Hz)
@@ -551,7 +570,9 @@ def _check_loop(record: AxisRecord, axis: NominalAxis, settings: ExperimentSetti
     if saturated > 0.005 or worst > 0.05 * settings.travel_m:
         raise ConfigError(
             f"axis {record.axis}: the experiment's position loop did not follow its reference (command at its "
-            f"limit {100 * saturated:.1f} % of the time, largest position error {worst * 1e3:.3g} mm); it is "
+            f"limit {100 * saturated:.1f} % of the time, largest position error {worst * 1e3:.3g} mm) with jogs at "
+            f"{settings.jog_accel_m_s2:g} m/s^2 and a multisine of {settings.excitation_fraction:g} x u_max; it is "
             f"designed from the prior J = {axis.J:g}, B = {axis.B:g}, K = {axis.K:g}, lead = "
-            f"{axis.lead_m_per_rad:g} m/rad, which are probably far off: give the catalogue values with --nominal "
-            "(or in the plant file's [nominal]) or lower --loop-bandwidth")
+            f"{axis.lead_m_per_rad:g} m/rad: lower --jog-accel or --excitation if the drive is too weak for them, "
+            "else give the catalogue values with --nominal (or in the plant file's [nominal]) or lower "
+            "--loop-bandwidth")

@@ -15,8 +15,8 @@ from typing import Any
 
 from cosim.identify.estimators import AxisIdentification, Estimate
 
-#: Largest relative standard deviation of a measured estimate (three standard deviations within +-45 %).
-MAX_RELATIVE_STD = 0.15
+#: Largest relative standard deviation of a measured estimate: it lies at least three standard deviations from 0.
+MAX_RELATIVE_STD = 1.0 / 3.0
 #: Largest RMS weighted log residual of the frequency-response fit (each line's misfit in units of its own
 #: uncertainty, at least 0.2 %) for the estimates that come from it.
 MAX_FIT_RESIDUAL = 5.0
@@ -54,7 +54,7 @@ class Verdict:
 
 def judge(estimate: Estimate, *, detectable_zero: bool = False, fit_residual: float | None = None,
           band_Hz: tuple[float, float] | None = None, needs: Verdict | None = None,
-          needs_name: str = "") -> Verdict:
+          needs_name: str = "", detection_floor: float = 0.0) -> Verdict:
     """The verdict on one estimate.
 
     Parameters
@@ -69,6 +69,9 @@ def judge(estimate: Estimate, *, detectable_zero: bool = False, fit_residual: fl
         The excited band, for a frequency.
     needs : Verdict or None
         The verdict of the estimate this one is derived from (``needs_name``): it must be measured.
+    detection_floor : float
+        Smallest value the method can tell from zero besides three standard deviations (e.g. three times the RMS
+        misfit of the fit it comes from) [its unit].
     """
     value, std = estimate.value, estimate.std
     if not (math.isfinite(value) and math.isfinite(std)):
@@ -78,11 +81,12 @@ def judge(estimate: Estimate, *, detectable_zero: bool = False, fit_residual: fl
     if fit_residual is not None and not fit_residual <= MAX_FIT_RESIDUAL:
         return Verdict(NOT_RESOLVED, f"the frequency-response fit does not explain the data (weighted residual "
                                      f"{fit_residual:.3g}, at most {MAX_FIT_RESIDUAL:g})")
-    if detectable_zero and value < 3.0 * std:
-        if value < -3.0 * std:
+    limit = max(3.0 * std, detection_floor)
+    if detectable_zero and value < limit:
+        if value < -limit:
             return Verdict(NOT_RESOLVED, f"negative ({value:.3g} +- {std:.2g} {estimate.unit}), not physical")
-        return Verdict(BELOW_DETECTION, f"within three standard deviations of 0 ({value:.3g} +- {std:.2g} "
-                                        f"{estimate.unit})", detection_limit=3.0 * std)
+        return Verdict(BELOW_DETECTION, f"{value:.3g} +- {std:.2g} {estimate.unit} is below the detection limit "
+                                        f"{limit:.2g} {estimate.unit}", detection_limit=limit)
     if value <= 0:
         return Verdict(NOT_RESOLVED, f"not positive ({value:.3g} {estimate.unit}), not physical")
     if band_Hz is not None and not band_Hz[0] <= value <= band_Hz[1]:
@@ -90,7 +94,7 @@ def judge(estimate: Estimate, *, detectable_zero: bool = False, fit_residual: fl
                                      f"({band_Hz[0]:g}-{band_Hz[1]:g} Hz)")
     if not std <= MAX_RELATIVE_STD * abs(value):
         return Verdict(NOT_RESOLVED, f"uncertainty too large ({value:.3g} +- {std:.2g} {estimate.unit}, more than "
-                                     f"{100 * MAX_RELATIVE_STD:.0f} %)")
+                                     f"{100 * MAX_RELATIVE_STD:.0f} % of the value)")
     return Verdict(MEASURED)
 
 
@@ -102,7 +106,9 @@ def axis_verdicts(result: AxisIdentification) -> dict[str, Verdict]:
     verdicts: dict[str, Verdict] = {}
     verdicts["J"] = judge(dyn.J, fit_residual=residual)
     verdicts["B"] = judge(result.B, detectable_zero=True)
-    coulomb = verdicts["coulomb_friction"] = judge(fr.coulomb, detectable_zero=True)
+    # a friction within the friction curve's own misfit cannot be told from it
+    coulomb = verdicts["coulomb_friction"] = judge(fr.coulomb, detectable_zero=True,
+                                                   detection_floor=3.0 * fr.rms_residual_N)
     if fr.static is not None:
         verdicts["static_friction"] = judge(fr.static, needs=coulomb, needs_name="the Coulomb friction")
     if fr.stribeck_velocity is not None:

@@ -164,7 +164,7 @@ def toml_text(plant: NominalPlant, kind: str, results: dict[str, AxisIdentificat
         if verdict is None or verdict.measured:
             return f"+- {e.std:.2g} (1 sigma, measured)"
         if verdict.status == gates.BELOW_DETECTION:
-            return f"below detection (limit {verdict.detection_limit:.2g}, 3 sigma)"
+            return f"below detection (limit {verdict.detection_limit:.2g})"
         return f"not resolved, prior kept: {verdict.reason}"
 
     for name in ("x", "y"):
