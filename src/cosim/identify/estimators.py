@@ -150,7 +150,7 @@ def fit_friction(points: FrictionPoints) -> FrictionFit:
 
     def full(q):
         fc, ds, log_vs = q[1], q[3], q[4]
-        return (q[0] + np.sign(v) * (fc + ds / (1 + (speed / math.exp(min(max(log_vs, -700.0), 700.0))) ** 2))
+        return (q[0] + np.sign(v) * (fc + ds / (1 + (speed / math.exp(min(max(log_vs, -150.0), 150.0))) ** 2))
                 + q[2] * v - f) / sigma
 
     best = None
@@ -165,7 +165,7 @@ def fit_friction(points: FrictionPoints) -> FrictionFit:
     cov_full = _covariance(best.jac, best.fun)
     ds, log_vs = best.x[3], best.x[4]
     ds_std = math.sqrt(cov_full[3, 3])
-    vs = math.exp(min(max(log_vs, -700.0), 700.0))
+    vs = math.exp(min(max(log_vs, -150.0), 150.0))
     vs_rel = math.sqrt(cov_full[4, 4])
     resolved = (ds > 3 * ds_std and vs_rel < 0.5 and 0.3 * speed.min() <= vs <= speed.max()
                 and best.cost < 0.5 * simple_fit.cost)
@@ -415,6 +415,13 @@ class AxisDynamics:
     candidates: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
+#: Decrease of the Bayesian information criterion that a structure with more terms must bring to be chosen
+#: ("very strong" evidence on the usual scale of Kass and Raftery).
+BIC_EVIDENCE = 10.0
+#: Largest relative uncertainty of a frequency-response line that the fits use.
+MAX_LINE_STD = 0.1
+
+
 def _log_residuals(model: np.ndarray, measured: np.ndarray, rel_std: np.ndarray) -> np.ndarray:
     w = 1.0 / np.maximum(rel_std, 2e-3)
     r = np.log(model / measured)
@@ -453,11 +460,18 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
     f = frf.frequency_Hz
     w = 2 * math.pi * f
     gain = K * lead
-    band = (float(f[0]), float(f[-1]))
-    j0 = float(np.median(gain / (np.abs(frf.table) * w ** 2)))
-    channels = [(frf.table, frf.table_std, np.array([0.0, 0.0, 1.0, 0.0]))]
+    best_channel = frf.motor if frf.motor is not None else frf.table
+    j0 = float(np.median(gain / (np.abs(best_channel) * w ** 2)))
+    # a line known to worse than MAX_LINE_STD is left out of its channel: the log of a ratio that noise dominates
+    # is biased (in closed loop towards the controller's inverse), not just uncertain
+    channels = [(frf.table, frf.table_std, np.array([0.0, 0.0, 1.0, 0.0]), frf.table_std <= MAX_LINE_STD)]
     if frf.motor is not None:
-        channels.append((frf.motor, frf.motor_std, np.array([lead, 0.0, 0.0, 0.0])))
+        channels.append((frf.motor, frf.motor_std, np.array([lead, 0.0, 0.0, 0.0]), frf.motor_std <= MAX_LINE_STD))
+    usable_lines = np.logical_or.reduce([c[3] for c in channels])
+    if usable_lines.sum() < 8:
+        raise ValueError(f"only {int(usable_lines.sum())} lines of the frequency response are measured to better "
+                         f"than {100 * MAX_LINE_STD:.0f} %; raise --excitation (or the sensors are too noisy)")
+    band = (float(f[usable_lines][0]), float(f[usable_lines][-1]))
     has_motor = frf.motor is not None
     delay_bound = 20.0  # steps
 
@@ -476,7 +490,7 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
 
     def rigid_residuals(q: np.ndarray, sel: np.ndarray, spring: bool, delay: bool) -> np.ndarray:
         model = rigid_response(q, f[sel], spring, delay)
-        return np.concatenate([_log_residuals(model, y[sel], s[sel]) for y, s, _ in channels])
+        return np.concatenate([_log_residuals(model[ok[sel]], y[sel & ok], s[sel & ok]) for y, s, _, ok in channels])
 
     def rigid_fit(sel: np.ndarray, spring: bool = False, delay: bool = False):
         q0 = [0.0, math.log(max(B_static, 1e-6 * j0) / j0)] + ([math.log(0.5)] if spring else [])
@@ -486,9 +500,12 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
         return least_squares(rigid_residuals, np.array(q0), args=(sel, spring, delay), bounds=(low, high))
 
     low_band = f <= f[0] * 8 if len(f) > 8 else np.ones_like(f, dtype=bool)
+    if (low_band & usable_lines).sum() < 3:
+        low_band = np.ones_like(f, dtype=bool)
     first = rigid_fit(low_band)
     normalised = np.abs(frf.table / rigid_response(first.x, f, False, False))
     above = f > 2 * f[low_band].max() if low_band.sum() < len(f) else np.zeros_like(f, dtype=bool)
+    above &= channels[0][3]  # a peak on a line the data resolve
     peak = int(np.argmax(np.where(above, normalised, 0.0))) if above.any() else -1
     everywhere = np.ones_like(f, dtype=bool)
     candidates: list[StructureFit] = []
@@ -527,14 +544,18 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
     if peak >= 0 and normalised[peak] >= peak_ratio:
         candidates += _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, normalised,
                                            math.exp(first.x[0]) * j0, units, band, delay_bound)
-    usable = [c for c in candidates if c.rejected is None]
-    chosen = min(usable, key=lambda c: c.bic) if usable else candidates[0]
+    usable = sorted((c for c in candidates if c.rejected is None), key=lambda c: c.parameters)
     simplest = candidates[0]
+    chosen = usable[0] if usable else simplest
+    for candidate in usable[1:]:  # more terms only on strong evidence
+        if candidate.bic < chosen.bic - BIC_EVIDENCE:
+            chosen = candidate
     if chosen is simplest:
-        reason = "no other structure lowers the information criterion with resolved terms"
+        reason = (f"no other structure with resolved terms lowers the Bayesian information criterion by "
+                  f"{BIC_EVIDENCE:g}")
     else:
-        reason = (f"lowest Bayesian information criterion ({chosen.bic:.1f} against {simplest.bic:.1f} for a rigid "
-                  "axis) with every extra term resolved")
+        reason = (f"Bayesian information criterion {chosen.bic:.1f} against {simplest.bic:.1f} for a rigid axis, "
+                  f"lower by more than {BIC_EVIDENCE:g} than any simpler structure's, with every extra term resolved")
     result = chosen.dynamics
     result.structure = chosen.name
     result.structure_reason = reason
@@ -575,7 +596,7 @@ def _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, norm
 
     def residuals(q: np.ndarray) -> np.ndarray:
         model = response(q, f)
-        return np.concatenate([_log_residuals(model[i], y, s) for i, (y, s, _) in enumerate(channels)])
+        return np.concatenate([_log_residuals(model[i][ok], y[ok], s[ok]) for i, (y, s, _, ok) in enumerate(channels)])
 
     best = None
     for c_start in (1e-3, 1e-1, 10.0):
@@ -787,8 +808,14 @@ def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str
     first = fit_friction(friction_points(record, force_per_volt))
     dynamics = fit_dynamics(frf, K, lead_m_per_rad, max(first.viscous.value * lead2, 0.0), record.step_s,
                             units=units)
-    ground = dynamics.ground_stiffness.value if dynamics.ground_stiffness is not None else 0.0
-    friction = fit_friction(friction_points(record, force_per_volt, dynamics.J.value / lead2, ground))
+    ground = dynamics.ground_stiffness
+    mass = dynamics.J.value / lead2
+    friction = fit_friction(friction_points(record, force_per_volt, mass, ground.value if ground else 0.0))
+    if ground is not None:  # the spring's force is taken off the jogs: its uncertainty is the friction's too
+        shifted = fit_friction(friction_points(record, force_per_volt, mass, ground.value + ground.std))
+        for name in ("coulomb", "viscous", "offset"):
+            e, moved = getattr(friction, name), getattr(shifted, name)
+            setattr(friction, name, Estimate(e.value, math.hypot(e.std, moved.value - e.value), e.unit))
     B = Estimate(max(friction.viscous.value * lead2, 0.0), friction.viscous.std * lead2, units["B"])
     presliding, _ = fit_presliding(record, friction, force_per_volt, dynamics.J.value, lead_m_per_rad)
     backlash = fit_backlash(record, friction, dynamics.screw_stiffness, lead_m_per_rad)
