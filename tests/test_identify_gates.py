@@ -140,6 +140,21 @@ def test_the_stated_uncertainty_covers_the_spread_over_noise_seeds(lab):
     assert np.std(values, ddof=1) <= 3.0 * np.mean(stds), (values, stds)
 
 
+def test_a_noise_dominated_response_leaves_the_mass_unresolved_and_a_larger_excitation_resolves_it(lab):
+    m, c = 20.0, 100.0
+    noisy = {"m1": m, "c1": c, "noise_std": 2e-6, "seed": 1}  # before: 18.5 +- 0.57 kg and a 371 Hz "resonance"
+    axis, plant, text, data = identify_lab(lab, "noisy", noisy)
+    assert axis["J"]["status"] == "not resolved" and "raise --excitation" in axis["J"]["reason"]
+    assert plant.x.J == 20.0  # the prior stands, and says so
+    assert "not resolved, prior kept" in text
+    assert data["status"] == "incomplete" and any("mass not resolved" in w for w in data["warnings"])
+    assert axis["resonance_frequency"] is None and plant.mechanics.x.resonance_frequency is None
+    assert within_3_sigma(axis["B"], c)  # what the jogs measured is still written
+    axis, _, _, data = identify_lab(lab, "noisy_excited", noisy, "--excitation", "0.05")
+    assert data["status"] == "complete"
+    assert axis["J"]["status"] == "measured" and within_3_sigma(axis["J"], m), axis["J"]
+
+
 # -- the gates themselves --------------------------------------------------------------------------------------
 def test_a_bad_frequency_response_fit_fails_the_gate():
     good = gates.judge(Estimate(4.4e-4, 1e-7, "kg m^2"), fit_residual=0.008)

@@ -147,10 +147,9 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
             records[a] = record
             bar.advance(axis=a, experiment=f"{record.simulated_s:.2f} s simulated")
             try:
-                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad, source.kind)
+                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad, source.kind, axis.J)
             except ValueError as exc:
-                raise ConfigError(f"axis {a}: the experiment did not give enough data ({exc}); give a longer "
-                                  "--travel") from None
+                raise ConfigError(f"axis {a}: the experiment did not give enough data: {exc}") from None
             bar.advance(axis=a, estimated="J, B, friction, resonance")
     plant = report.identified_plant(results, source.prior)
     header = [f"cosim identify {__version__}: measured on {source.label} at "
@@ -165,7 +164,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
         "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
         "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
         "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
-        "warnings": report.identification_warnings(results),
+        "status": report.identification_status(results), "warnings": report.identification_warnings(results),
         "simulated_s": sum(r.simulated_s for r in records.values()),
         "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
     }

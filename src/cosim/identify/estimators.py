@@ -135,7 +135,7 @@ def fit_friction(points: FrictionPoints) -> FrictionFit:
 
     v, f = points.velocity_m_s, points.force_N
     if len(v) < 3:
-        raise ValueError("fewer than three settled jogs: no friction estimate")
+        raise ValueError("fewer than three settled jogs: no friction estimate; give a longer --travel")
     floor = 1e-3 * max(float(np.max(np.abs(f))), 1e-9)
     sigma = np.maximum(points.force_std_N, floor)
     speed = np.abs(v)
@@ -297,7 +297,7 @@ def frequency_response(record: AxisRecord, lead_m_per_rad: float, table_noise_m:
             if theta is not None:
                 spectra["m"].append(np.fft.rfft(lead_m_per_rad * theta[part] - ref[part])[ms.harmonics])
     if len(spectra["u"]) < 2:
-        raise ValueError("fewer than two multisine periods: no frequency response")
+        raise ValueError("fewer than two multisine periods: no frequency response; give a longer --travel")
     uu = np.array(spectra["u"])
 
     def ratio(key: str, noise: float) -> tuple[np.ndarray, np.ndarray]:
@@ -470,7 +470,7 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
     usable_lines = np.logical_or.reduce([c[3] for c in channels])
     if usable_lines.sum() < 8:
         raise ValueError(f"only {int(usable_lines.sum())} lines of the frequency response are measured to better "
-                         f"than {100 * MAX_LINE_STD:.0f} %; raise --excitation (or the sensors are too noisy)")
+                         f"than {100 * MAX_LINE_STD:.0f} %: raise --excitation, or the sensors are too noisy")
     band = (float(f[usable_lines][0]), float(f[usable_lines][-1]))
     has_motor = frf.motor is not None
     delay_bound = 20.0  # steps
@@ -653,6 +653,19 @@ def _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, norm
     return out
 
 
+def unresolved_dynamics(reason: str, frf: FrequencyResponse, units: dict[str, str]) -> AxisDynamics:
+    """The dynamics of an axis whose frequency response cannot be fitted: every number unknown, with ``reason``."""
+    nan = Estimate(math.nan, math.nan, units["J"])
+
+    def model(freq):
+        return np.full(len(freq), np.nan + 0j), None
+
+    return AxisDynamics(J=nan, B_dynamic=Estimate(math.nan, math.nan, units["B"]), resonance_frequency=None,
+                        resonance_damping=None, moving_mass=None, screw_stiffness=None, screw_damping=None,
+                        model=model, fitted_band_Hz=(float(frf.frequency_Hz[0]), float(frf.frequency_Hz[-1])),
+                        rms_log_residual=math.nan, structure="none", structure_reason=reason)
+
+
 def p_table_damping(c_table_N_s_m: float, lead: float) -> float:
     """A damper on the table [N s/m] seen at the motor [N m s/rad]."""
     return c_table_N_s_m * lead ** 2
@@ -716,49 +729,48 @@ def sensor_estimate(values: np.ndarray, rest: np.ndarray | None, unit: str, step
 
 # -- backlash ---------------------------------------------------------------------------------------------------
 def fit_backlash(record: AxisRecord, friction: FrictionFit, screw_stiffness_N_m: Estimate | None,
-                 lead_m_per_rad: float) -> Estimate | None:
+                 lead_m_per_rad: float) -> tuple[Estimate | None, float]:
     """Lost motion at a reversal [m]: the jump of the motor's lead (motor angle times the lead minus the table's
     position) between the jogs in the two directions, less the screw's deflection under the friction it carries.
 
-    In each jog window the screw pushes the table against the friction at the table's speed,
-    ``F = sign(v) g(v) + F_0`` (the jogs' force less its viscous part, which acts at the motor), so the motor
+    In each jog window the screw pushes the table against the friction at the table's speed, ``F`` (the
+    window's measured force less the viscous part of the friction fit, which acts at the motor), so the motor
     leads by ``d_0 + sign(v) b / 2 + F / k``; ``b`` is fitted to the windows by least squares. Needs a motor
     encoder and the screw stiffness ``k`` (``None`` otherwise); the stiffness's uncertainty is propagated.
+    Returns the estimate and the RMS misfit of that model over the windows [m].
     """
     motor = record.column("motor_angle")
     if motor is None or screw_stiffness_N_m is None or screw_stiffness_N_m.value <= 0:
-        return None
+        return None, math.nan
     table = record.column("position")
     lead_minus_table = lead_m_per_rad * motor - table
-    signs, offsets, forces = [], [], []
-    for window in record.profile.windows:
-        if window.kind != "jog":
-            continue
+    signs, offsets = [], []
+    for window in record.profile.windows:  # the windows friction_points read, in the same order
         sl = record.indices(window)
-        if sl.stop - sl.start < 10:
+        if window.kind != "jog" or sl.stop - sl.start < 10:
             continue
-        v = window.speed_m_s
-        signs.append(math.copysign(1.0, v))
+        signs.append(math.copysign(1.0, window.speed_m_s))
         offsets.append(float(np.mean(lead_minus_table[sl])))
-        forces.append(float(friction.force_N(np.array([v]))[0] - friction.viscous.value * v))
-    if len(signs) < 4 or len(set(signs)) < 2:
-        return None
+    points = friction.points
+    forces = list(points.force_N - friction.viscous.value * points.velocity_m_s)
+    if len(signs) < 4 or len(set(signs)) < 2 or len(signs) != len(forces):
+        return None, math.nan
     signs_a, offsets_a, forces_a = np.array(signs), np.array(offsets), np.array(forces)
 
-    def solve(k: float) -> tuple[float, float]:
+    def solve(k: float) -> tuple[float, float, float]:
         a = np.column_stack([np.ones_like(signs_a), 0.5 * signs_a])
         y = offsets_a - forces_a / k
         coef, *_ = np.linalg.lstsq(a, y, rcond=None)
         residual = y - a @ coef
         cov = np.linalg.pinv(a.T @ a) * max(float(residual @ residual) / max(len(y) - 2, 1), 1e-30)
-        return float(coef[1]), float(math.sqrt(cov[1, 1]))
+        return float(coef[1]), float(math.sqrt(cov[1, 1])), float(np.sqrt(np.mean(residual ** 2)))
 
     k = screw_stiffness_N_m.value
-    b, b_std = solve(k)
+    b, b_std, misfit = solve(k)
     dk = max(screw_stiffness_N_m.std, 1e-9 * k)
     sensitivity = (solve(k + dk)[0] - b) / dk
     std = math.hypot(b_std, sensitivity * screw_stiffness_N_m.std)
-    return Estimate(b, std, "m")
+    return Estimate(b, std, "m"), misfit
 
 
 # -- one axis --------------------------------------------------------------------------------------------------
@@ -778,15 +790,18 @@ class AxisIdentification:
     motor_sensor: SensorEstimate | None
     kind: str = "rotary"
     backlash: Estimate | None = None
+    backlash_misfit_m: float = math.nan
 
 
 #: Units of J and B per kind of axis.
 NOMINAL_UNITS = {"rotary": {"J": "kg m^2", "B": "N m s/rad"}, "linear": {"J": "kg", "B": "N s/m"}}
 
 
-def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str = "rotary") -> AxisIdentification:
+def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str = "rotary",
+                  prior_J: float | None = None) -> AxisIdentification:
     """Friction, ``J`` and ``B``, the model structure (spring to ground, first resonance, dead time), backlash and
-    the sensors of one axis from its record."""
+    the sensors of one axis from its record. ``prior_J`` (the prior model's) corrects the jogs for inertia where
+    the frequency response does not resolve ``J``."""
     units = NOMINAL_UNITS[kind]
     force_per_volt = K / lead_m_per_rad
     lead2 = lead_m_per_rad ** 2
@@ -806,10 +821,14 @@ def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str
     frf = frequency_response(record, lead_m_per_rad, table.reading_std(),
                              lead_m_per_rad * motor_sensor.reading_std() if motor_sensor else 0.0)
     first = fit_friction(friction_points(record, force_per_volt))
-    dynamics = fit_dynamics(frf, K, lead_m_per_rad, max(first.viscous.value * lead2, 0.0), record.step_s,
-                            units=units)
+    try:
+        dynamics = fit_dynamics(frf, K, lead_m_per_rad, max(first.viscous.value * lead2, 0.0), record.step_s,
+                                units=units)
+    except ValueError as exc:  # the friction and the sensors stand without it
+        dynamics = unresolved_dynamics(str(exc), frf, units)
     ground = dynamics.ground_stiffness
-    mass = dynamics.J.value / lead2
+    resolved = math.isfinite(dynamics.J.value)
+    mass = (dynamics.J.value if resolved else (prior_J or 0.0)) / lead2
     friction = fit_friction(friction_points(record, force_per_volt, mass, ground.value if ground else 0.0))
     if ground is not None:  # the spring's force is taken off the jogs: its uncertainty is the friction's too
         shifted = fit_friction(friction_points(record, force_per_volt, mass, ground.value + ground.std))
@@ -817,7 +836,8 @@ def identify_axis(record: AxisRecord, K: float, lead_m_per_rad: float, kind: str
             e, moved = getattr(friction, name), getattr(shifted, name)
             setattr(friction, name, Estimate(e.value, math.hypot(e.std, moved.value - e.value), e.unit))
     B = Estimate(max(friction.viscous.value * lead2, 0.0), friction.viscous.std * lead2, units["B"])
-    presliding, _ = fit_presliding(record, friction, force_per_volt, dynamics.J.value, lead_m_per_rad)
-    backlash = fit_backlash(record, friction, dynamics.screw_stiffness, lead_m_per_rad)
+    presliding = (fit_presliding(record, friction, force_per_volt, dynamics.J.value, lead_m_per_rad)[0]
+                  if resolved else None)
+    backlash, backlash_misfit = fit_backlash(record, friction, dynamics.screw_stiffness, lead_m_per_rad)
     return AxisIdentification(record.axis, K, lead_m_per_rad, friction, presliding, B, dynamics, frf, table,
-                              motor_sensor, kind=kind, backlash=backlash)
+                              motor_sensor, kind=kind, backlash=backlash, backlash_misfit_m=backlash_misfit)

@@ -104,7 +104,10 @@ def axis_verdicts(result: AxisIdentification) -> dict[str, Verdict]:
     residual = dyn.rms_log_residual
     band = dyn.fitted_band_Hz
     verdicts: dict[str, Verdict] = {}
-    verdicts["J"] = judge(dyn.J, fit_residual=residual)
+    if dyn.structure == "none":
+        verdicts["J"] = Verdict(NOT_RESOLVED, dyn.structure_reason)
+    else:
+        verdicts["J"] = judge(dyn.J, fit_residual=residual)
     verdicts["B"] = judge(result.B, detectable_zero=True)
     # a friction within the friction curve's own misfit cannot be told from it
     coulomb = verdicts["coulomb_friction"] = judge(fr.coulomb, detectable_zero=True,
@@ -129,8 +132,9 @@ def axis_verdicts(result: AxisIdentification) -> dict[str, Verdict]:
     if dyn.dead_time is not None:
         verdicts["dead_time"] = judge(dyn.dead_time, fit_residual=residual)
     if result.backlash is not None:
+        misfit = result.backlash_misfit_m if math.isfinite(result.backlash_misfit_m) else 0.0
         verdicts["backlash"] = judge(result.backlash, detectable_zero=True, needs=verdicts.get("screw_stiffness"),
-                                     needs_name="the screw stiffness")
+                                     needs_name="the screw stiffness", detection_floor=3.0 * misfit)
     return verdicts
 
 
@@ -148,10 +152,12 @@ def estimates(result: AxisIdentification) -> dict[str, Estimate | None]:
 def axis_warnings(axis: str, result: AxisIdentification, verdicts: dict[str, Verdict]) -> list[str]:
     """One sentence per thing the user must know: an estimate not resolved, a drift at rest."""
     out = []
+    labels = {"J": "mass", "B": "damping"} if result.kind == "linear" else {}
     for name, verdict in verdicts.items():
         if verdict.status == NOT_RESOLVED:
             kept = "the prior is kept" if name in ("J", "B") else "left out of [mechanics]"
-            out.append(f"axis {axis}: {name.replace('_', ' ')} not resolved ({verdict.reason}); {kept}.")
+            label = labels.get(name, name.replace("_", " "))
+            out.append(f"axis {axis}: {label} not resolved ({verdict.reason}); {kept}.")
     drift = result.table_sensor.drift_at_rest
     if drift is not None:
         out.append(f"axis {axis}: the position drifted at rest ({drift.value * 1e6:.3g} +- {drift.std * 1e6:.2g} "

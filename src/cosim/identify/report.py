@@ -86,6 +86,16 @@ def identification_warnings(results: dict[str, AxisIdentification]) -> list[str]
     return [w for name, r in results.items() for w in gates.axis_warnings(name, r, gates.axis_verdicts(r))]
 
 
+def identification_status(results: dict[str, AxisIdentification]) -> str:
+    """``"complete"``, or ``"incomplete"`` when the nominal model (J or B) of an axis is not resolved and the
+    prior's value stands in ``[nominal]``."""
+    for r in results.values():
+        verdicts = gates.axis_verdicts(r)
+        if any(verdicts[name].status == gates.NOT_RESOLVED for name in ("J", "B")):
+            return "incomplete"
+    return "complete"
+
+
 def axis_json(result: AxisIdentification, record: AxisRecord) -> dict[str, Any]:
     fr, dyn = result.friction, result.dynamics
     lead = result.lead_m_per_rad
@@ -227,7 +237,7 @@ def summary_text(results: dict[str, AxisIdentification], simulated_s: float, wal
         linear = r.kind == "linear"
         resonance = fmt(d.resonance_frequency, v.get("resonance_frequency"), 1, "Hz")
         if d.resonance_frequency is None:
-            resonance += f" (none below {r.frf.frequency_Hz[-1]:.0f} Hz)"
+            resonance += f" (none in the fitted band, {d.fitted_band_Hz[0]:g}-{d.fitted_band_Hz[1]:g} Hz)"
         elif d.resonance_damping is not None:
             resonance += f", damping {fmt(d.resonance_damping, v.get('resonance_damping'))}"
         drift = r.table_sensor.drift_at_rest
