@@ -505,7 +505,7 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
     first = rigid_fit(low_band)
     normalised = np.abs(frf.table / rigid_response(first.x, f, False, False))
     above = f > 2 * f[low_band].max() if low_band.sum() < len(f) else np.zeros_like(f, dtype=bool)
-    above &= channels[0][3]  # a peak on a line the data resolve
+    above &= normalised - 1.0 > 3.0 * frf.table_std  # a rise the line's own uncertainty cannot explain
     peak = int(np.argmax(np.where(above, normalised, 0.0))) if above.any() else -1
     everywhere = np.ones_like(f, dtype=bool)
     candidates: list[StructureFit] = []
