@@ -542,8 +542,12 @@ def fit_dynamics(frf: FrequencyResponse, K: float, lead: float, B_static: float,
             candidates.append(StructureFit(name, len(fit.x), fit.fun, _bic(fit.fun, len(fit.x)), rejected, dyn))
 
     if peak >= 0 and normalised[peak] >= peak_ratio:
-        candidates += _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, normalised,
-                                           math.exp(first.x[0]) * j0, units, band, delay_bound)
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                candidates += _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, normalised,
+                                                   math.exp(first.x[0]) * j0, units, band, delay_bound)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            pass  # the two-mass fit diverged: the rigid structures stand
     usable = sorted((c for c in candidates if c.rejected is None), key=lambda c: c.parameters)
     simplest = candidates[0]
     chosen = usable[0] if usable else simplest
@@ -583,7 +587,8 @@ def _two_mass_candidates(frf, K, lead, B_static, step_s, channels, f, peak, norm
     zeta0 = float(np.clip(0.5 / normalised[peak], 0.005, 0.5))
 
     def unpack(q: np.ndarray) -> tuple[float, float, float, float, float]:
-        return (math.exp(q[0]) * J_first, 1.0 / (1.0 + math.exp(-q[1])), math.exp(q[2]) * 2 * math.pi * f_anti,
+        share = min(max(1.0 / (1.0 + math.exp(-max(q[1], -700.0))), 1e-9), 1.0 - 1e-9)
+        return (math.exp(q[0]) * J_first, share, math.exp(q[2]) * 2 * math.pi * f_anti,
                 math.exp(q[3]) * zeta0, math.exp(q[4]) * J_first / lead ** 2)
 
     outputs = np.array([c[2] for c in channels])
