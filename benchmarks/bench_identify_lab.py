@@ -6,6 +6,10 @@ identified. Per case it prints the exit code, the model structure chosen, and ea
 (value +- one standard deviation, and its distance from the truth in standard deviations) or why it is not.
 
     python benchmarks/bench_identify_lab.py [--cases spring,deadtime]
+
+Cases: rigid (20 kg, 100 N s/m, no friction), spring (and 2e4 N/m to ground), heavy (400 kg, 50 N/V),
+twomass (8 + 12 kg, 2e6 N/m screw, motor encoder), deadtime (one step), friction (15 N Coulomb), noisy (2 um
+encoder noise), noisy-excited (the same with --excitation 0.05).
 """
 
 from __future__ import annotations
@@ -23,23 +27,23 @@ ROOT = Path(__file__).resolve().parents[1]
 NOISE = {"noise_std": 1e-7, "seed": 7}
 #: case -> (LabAxis parameters of X, plant-file options, true values by estimate name, extra identify arguments)
 CASES = {
-    "rigid, no friction": ({"m1": 20.0, "c1": 100.0, **NOISE}, {}, {"J": 20.0, "B": 100.0, "coulomb_friction": 0.0},
+    "rigid": ({"m1": 20.0, "c1": 100.0, **NOISE}, {}, {"J": 20.0, "B": 100.0, "coulomb_friction": 0.0},
                            []),
-    "spring to ground": ({"m1": 20.0, "c1": 100.0, "k_ground": 2e4, **NOISE}, {},
+    "spring": ({"m1": 20.0, "c1": 100.0, "k_ground": 2e4, **NOISE}, {},
                          {"J": 20.0, "B": 100.0, "ground_stiffness": 2e4}, []),
-    "400 kg, 50 N/V": ({"m1": 400.0, "c1": 500.0, **NOISE},
+    "heavy": ({"m1": 400.0, "c1": 500.0, **NOISE},
                        {"force_constant_N_V": 50.0, "prior_mass_kg": 400.0, "prior_damping_N_s_m": 500.0},
                        {"J": 400.0, "B": 500.0}, []),
-    "two-mass, motor encoder": ({"m1": 8.0, "m2": 12.0, "k12": 2e6, "c12": 200.0, "c1": 100.0, **NOISE},
+    "twomass": ({"m1": 8.0, "m2": 12.0, "k12": 2e6, "c12": 200.0, "c1": 100.0, **NOISE},
                                 {"motor_encoder": True},
                                 {"J": 20.0, "moving_mass": 12.0, "screw_stiffness": 2e6, "screw_damping": 200.0,
                                  "backlash": 0.0}, []),
-    "one step of dead time": ({"m1": 20.0, "c1": 100.0, "delay_steps": 1, **NOISE}, {},
+    "deadtime": ({"m1": 20.0, "c1": 100.0, "delay_steps": 1, **NOISE}, {},
                               {"J": 20.0, "B": 100.0, "dead_time": 1e-3}, []),
-    "Coulomb friction 15 N": ({"m1": 20.0, "c1": 100.0, "F_c": 15.0, **NOISE}, {},
+    "friction": ({"m1": 20.0, "c1": 100.0, "F_c": 15.0, **NOISE}, {},
                               {"J": 20.0, "B": 100.0, "coulomb_friction": 15.0}, []),
-    "noise 2 um": ({"m1": 20.0, "c1": 100.0, "noise_std": 2e-6, "seed": 1}, {}, {"J": 20.0, "B": 100.0}, []),
-    "noise 2 um, --excitation 0.05": ({"m1": 20.0, "c1": 100.0, "noise_std": 2e-6, "seed": 1}, {},
+    "noisy": ({"m1": 20.0, "c1": 100.0, "noise_std": 2e-6, "seed": 1}, {}, {"J": 20.0, "B": 100.0}, []),
+    "noisy-excited": ({"m1": 20.0, "c1": 100.0, "noise_std": 2e-6, "seed": 1}, {},
                                       {"J": 20.0, "B": 100.0}, ["--excitation", "0.05"]),
 }
 
@@ -47,6 +51,8 @@ CASES = {
 def describe(name: str, estimate: dict | None, truth: float | None) -> str:
     if estimate is None:
         return f"{name}: none"
+    if estimate["value"] is None:
+        return f"{name}: {estimate.get('status')} ({estimate.get('reason')})"
     status = estimate.get("status", "measured")
     text = f"{name} = {estimate['value']:.6g} +- {estimate['std']:.2g} {estimate['unit']}"
     if truth is not None and estimate["std"]:
