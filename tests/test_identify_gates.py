@@ -73,6 +73,8 @@ def test_a_frictionless_axis_gets_zero_friction_below_detection_and_no_feedforwa
     assert "below detection" in text
     terms = plan_compensation("x", plant.mechanics.x, "auto", "auto", 2.0)
     assert not terms.friction_on
+    # before: a Stribeck velocity of 33 mm/s and a "first resonance" of 535 Hz above the excited band
+    assert axis["resonance_frequency"] is None and plant.mechanics.x.resonance_frequency is None
 
 
 def test_friction_above_detection_is_measured_within_its_uncertainty(lab):
@@ -93,6 +95,15 @@ def test_a_heavy_axis_on_a_weak_drive_is_identified_with_scaled_jogs(lab):
     assert within_3_sigma(axis["J"], m)
     assert axis["J"]["unit"] == "kg" and axis["B"]["unit"] == "N s/m"  # a linear axis in linear units
     assert plant.x.B == pytest.approx(c, rel=0.01)
+
+
+def test_a_drive_too_weak_for_the_jogs_asked_for_names_the_jog_acceleration(lab, capsys):
+    path = lab_plant_file(lab, "weak", {"m1": 400.0, "c1": 500.0}, force_constant_N_V=50.0, prior_mass_kg=400.0,
+                          prior_damping_N_s_m=500.0)
+    code = main(["identify", "--plant", str(path), "--axes", "x", "--out", str(lab / "id_weak"), "--no-plot",
+                 "--jog-accel", "2"])
+    assert code == 2
+    assert "lower --jog-accel" in capsys.readouterr().err
 
 
 def test_the_jog_acceleration_and_excitation_are_options(lab):

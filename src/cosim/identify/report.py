@@ -220,9 +220,10 @@ def toml_text(plant: NominalPlant, kind: str, results: dict[str, AxisIdentificat
 def summary_text(results: dict[str, AxisIdentification], simulated_s: float, wall_s: float, out: Path) -> str:
     """The console summary: each estimate with its uncertainty, or why it is not written, then the warnings."""
 
-    def fmt(e: Estimate | None, verdict: gates.Verdict | None, scale: float = 1.0, unit: str = "") -> str:
+    def fmt(e: Estimate | None, verdict: gates.Verdict | None, scale: float = 1.0, unit: str = "",
+            missing: str = "not resolved") -> str:
         if e is None:
-            return "not resolved"
+            return missing
         text = f"{e.value * scale:.4g} +- {e.std * scale:.2g} {unit}".rstrip()
         if verdict is None or verdict.measured:
             return text
@@ -241,6 +242,8 @@ def summary_text(results: dict[str, AxisIdentification], simulated_s: float, wal
         elif d.resonance_damping is not None:
             resonance += f", damping {fmt(d.resonance_damping, v.get('resonance_damping'))}"
         drift = r.table_sensor.drift_at_rest
+        unmeasured_backlash = ("not measured (no motor encoder)" if r.frf.motor is None else
+                               "not measured (no screw stiffness)")
         lines += [f"axis {a}: {d.structure} ({d.structure_reason})",
                   f"  {'mass' if linear else 'J':19s} {fmt(d.J, v['J'], 1, d.J.unit)}",
                   f"  {'damping' if linear else 'B':19s} {fmt(r.B, v['B'], 1, r.B.unit)}",
@@ -251,9 +254,9 @@ def summary_text(results: dict[str, AxisIdentification], simulated_s: float, wal
                   f"  first resonance     {resonance}",
                   f"  moving mass         {fmt(d.moving_mass, v.get('moving_mass'), 1, 'kg')}",
                   f"  screw stiffness     {fmt(d.screw_stiffness, v.get('screw_stiffness'), 1e-6, 'N/um')}",
-                  f"  backlash            {fmt(r.backlash, v.get('backlash'), 1e6, 'um')}",
-                  f"  spring to ground    {fmt(d.ground_stiffness, v.get('ground_stiffness'), 1, 'N/m')}",
-                  f"  dead time           {fmt(d.dead_time, v.get('dead_time'), 1e3, 'ms')}",
+                  f"  backlash            {fmt(r.backlash, v.get('backlash'), 1e6, 'um', unmeasured_backlash)}",
+                  f"  spring to ground    {fmt(d.ground_stiffness, v.get('ground_stiffness'), 1, 'N/m', 'none')}",
+                  f"  dead time           {fmt(d.dead_time, v.get('dead_time'), 1e3, 'ms', 'none')}",
                   f"  table encoder       resolution {fmt(r.table_sensor.resolution, None, 1e6, 'um')}, noise at "
                   f"rest {r.table_sensor.noise_at_rest.value * 1e6:.3g} um"
                   + (f", drift at rest {drift.value * 1e6:.3g} +- {drift.std * 1e6:.2g} um/s" if drift else "")]
