@@ -1,5 +1,7 @@
-"""``cosim identify``: a plant's nominal model, friction, first resonance and encoder, measured by experiments.
+"""``cosim identify``: a plant's nominal model, friction, model structure, first resonance, backlash and encoder,
+measured by experiments.
 
 ``experiments`` runs them through the master, ``estimators`` turns the records into numbers with
-uncertainties, ``report`` writes ``identified.toml``/``identified.json`` and the plots, ``command`` is the CLI.
+uncertainties, ``gates`` decides which of them are written as measured, ``report`` writes
+``identified.toml``/``identified.json`` and the plots, ``command`` is the CLI.
 """

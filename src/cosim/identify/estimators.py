@@ -1,15 +1,17 @@
 """From the records of :mod:`cosim.identify.experiments` to numbers with uncertainties.
 
-* Friction: the mean command of each settled jog window is the force that keeps the axis sliding at that
-  velocity; ``F(v) = F_0 + sign(v) (F_c + (F_s - F_c) / (1 + (v/v_s)^2)) + b v`` is fitted to the points
-  (weighted least squares). ``b`` is the viscous friction, which the nominal model carries as ``B = b lead^2``.
+* Friction: the mean command of each settled jog window, less the inertia of the measured mass and any spring to
+  ground, is the force that keeps the axis sliding at that velocity;
+  ``F(v) = F_0 + sign(v) (F_c + (F_s - F_c) / (1 + (v/v_s)^2)) + b v`` is fitted to the points (weighted least
+  squares). ``b`` is the viscous friction, which the nominal model carries as ``B = b lead^2``.
 * Frequency response: the multisine periods give, at every excited line, the response of the table position
   and of the motor angle (times the lead) to the command, averaged over the periods; their scatter is the
-  uncertainty of each line. The zero-order-hold discretisation of a rigid axis (``J``, ``B``) or of a two-mass
-  axis (``J``, the share of ``J`` that is the table's mass, the screw's stiffness and damping, the table's
-  damping) is fitted to the lines in log-magnitude and phase.
+  uncertainty of each line. Candidate structures (rigid, rigid with a spring to ground, two-mass; each with and
+  without a dead time), zero-order-hold discretised, are fitted to the lines in log-magnitude and phase, and the
+  Bayesian information criterion chooses among those whose extra terms are resolved.
+* Backlash: the motor's lead over the table in the jogs of both directions, less the screw's deflection.
 * Uncertainties are one standard deviation: the fits' covariance (the Jacobian's, scaled by the residuals),
-  propagated to derived numbers linearly.
+  propagated to derived numbers linearly. :mod:`cosim.identify.gates` decides which estimates are written.
 """
 
 from __future__ import annotations
