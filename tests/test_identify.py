@@ -61,8 +61,12 @@ def changed_plant(tmp_path_factory):
 def test_estimates_land_near_the_values_set_in_the_fmu(changed_plant):
     truth, out = changed_plant
     data = json.loads((out / "identified.json").read_text())
+    assert data["status"] == "complete" and data["warnings"] == []
     for a in "xy":
         axis = data["axes"][a]
+        # the data choose the FMU's structure: a compliant screw, no spring to ground, no delay in the loop
+        assert axis["model_structure"]["chosen"] == "two-mass"
+        assert axis["ground_stiffness"] is None and axis["dead_time"] is None
         assert axis["J"]["value"] == pytest.approx(truth[f"J_{a}"], rel=0.05)
         assert axis["B"]["value"] == pytest.approx(truth[f"B_{a}"], rel=0.15)
         assert axis["coulomb_friction"]["value"] == pytest.approx(truth[f"F_c_{a}"], rel=0.10)
