@@ -201,3 +201,15 @@ def test_drift_at_rest_is_reported_as_drift_not_noise():
     assert sensor.noise_at_rest.value == pytest.approx(0.2e-6, rel=0.15)
     still = sensor_estimate(creep, rng.normal(0.0, 0.2e-6, len(t)), "m", step)
     assert still.drift_at_rest is None
+
+
+def test_bad_jog_acceleration_or_excitation_is_refused_naming_the_option():
+    from cosim.errors import ConfigError
+    from cosim.identify.experiments import ExperimentSettings
+
+    with pytest.raises(ConfigError, match="--jog-accel must be a positive number"):
+        ExperimentSettings(jog_accel_m_s2=-1.0)
+    with pytest.raises(ConfigError, match="--jog-accel must be a positive number"):
+        ExperimentSettings(jog_accel_m_s2=math.nan)
+    with pytest.raises(ConfigError, match="--excitation 0.9"):
+        ExperimentSettings(excitation_fraction=0.9)

@@ -24,6 +24,11 @@ from cosim.plants.plant import Plant
 from cosim.trajectories.base import ReferenceSamples, Trajectory
 
 
+#: The command-line option of each setting, for the messages.
+OPTIONS = {"travel_m": "--travel", "step_s": "--step", "jog_accel_m_s2": "--jog-accel",
+           "excitation_fraction": "--excitation", "loop_bandwidth_Hz": "--loop-bandwidth"}
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentSettings:
     """What the experiments may do to the machine, and how long they take.
@@ -89,11 +94,13 @@ class ExperimentSettings:
             if value is None and name in ("jog_accel_m_s2", "excitation_fraction"):
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"identification setting {name} must be a positive number, got {value!r}")
+                where = OPTIONS.get(name, f"identification setting {name}")
+                raise ConfigError(f"{where} must be a positive number, got {value!r}")
         if self.rest_s < 0:
             raise ConfigError(f"identification setting rest_s must be >= 0, got {self.rest_s!r}")
         if self.excitation_fraction is not None and self.excitation_fraction > 0.5:
-            raise ConfigError("the excitation must stay within half the command limit (excitation_fraction <= 0.5)")
+            raise ConfigError(f"--excitation {self.excitation_fraction:g}: the excitation must stay within half the "
+                              "command limit (at most 0.5)")
         if self.jog_speeds_m_s is not None and (not self.jog_speeds_m_s or
                                                 any(not (v > 0 and math.isfinite(v)) for v in self.jog_speeds_m_s)):
             raise ConfigError(f"jog speeds must be positive numbers of m/s, got {self.jog_speeds_m_s!r}")
