@@ -140,6 +140,22 @@ def test_one_step_of_dead_time_is_measured_and_does_not_bias_the_mass(lab):
     assert plant.mechanics.x.dead_time == pytest.approx(axis["dead_time"]["value"], rel=1e-5)
 
 
+def test_a_two_mass_axis_with_one_step_of_dead_time_gets_both(lab):
+    """The delay costs the collocated experiment loop its phase at the resonance: a slower loop is needed (the
+    refusal at the default 8 Hz names --loop-bandwidth)."""
+    m1, m2, k, c, c1 = 8.0, 12.0, 2e6, 200.0, 100.0
+    axis, plant, _, _ = identify_lab(lab, "twomass_delay", {"m1": m1, "m2": m2, "k12": k, "c12": c, "c1": c1,
+                                                            "delay_steps": 1},
+                                     "--loop-bandwidth", "4", motor_encoder=True)
+    assert axis["model_structure"]["chosen"] == "two-mass + dead time"
+    a = np.array([[0, 1, 0, 0], [-k / m1, -(c + c1) / m1, k / m1, c / m1], [0, 0, 0, 1], [k / m2, c / m2, -k / m2, -c / m2]])
+    mode = max(np.linalg.eigvals(a), key=lambda e: e.imag)
+    for name, true in (("J", m1 + m2), ("moving_mass", m2), ("screw_stiffness", k), ("dead_time", 1e-3),
+                       ("resonance_frequency", abs(mode) / (2 * math.pi))):
+        assert axis[name]["status"] == "measured"
+        assert within_3_sigma(axis[name], true), (name, axis[name], true)
+
+
 def test_the_stated_uncertainty_covers_the_spread_over_noise_seeds(lab):
     m, c = 20.0, 100.0
     values, stds = [], []
