@@ -8,7 +8,8 @@ identified. Per case it prints the exit code, the model structure chosen, and ea
     python benchmarks/bench_identify_lab.py [--cases spring,deadtime]
 
 Cases: rigid (20 kg, 100 N s/m, no friction), spring (and 2e4 N/m to ground), heavy (400 kg, 50 N/V),
-twomass (8 + 12 kg, 2e6 N/m screw, motor encoder), deadtime (one step), friction (15 N Coulomb), noisy (2 um
+twomass (8 + 12 kg, 2e6 N/m screw, motor encoder), twomass-delay (the same with one step of dead
+time, --loop-bandwidth 4), deadtime (one step), friction (15 N Coulomb), noisy (2 um
 encoder noise), noisy-excited (the same with --excitation 0.05).
 """
 
@@ -38,6 +39,10 @@ CASES = {
                                 {"motor_encoder": True},
                                 {"J": 20.0, "moving_mass": 12.0, "screw_stiffness": 2e6, "screw_damping": 200.0,
                                  "backlash": 0.0}, []),
+    "twomass-delay": ({"m1": 8.0, "m2": 12.0, "k12": 2e6, "c12": 200.0, "c1": 100.0, "delay_steps": 1, **NOISE},
+                      {"motor_encoder": True},
+                      {"J": 20.0, "moving_mass": 12.0, "screw_stiffness": 2e6, "dead_time": 1e-3},
+                      ["--loop-bandwidth", "4"]),
     "deadtime": ({"m1": 20.0, "c1": 100.0, "delay_steps": 1, **NOISE}, {},
                               {"J": 20.0, "B": 100.0, "dead_time": 1e-3}, []),
     "friction": ({"m1": 20.0, "c1": 100.0, "F_c": 15.0, **NOISE}, {},
