@@ -147,10 +147,9 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
             records[a] = record
             bar.advance(axis=a, experiment=f"{record.simulated_s:.2f} s simulated")
             try:
-                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad)
+                results[a] = identify_axis(record, axis.K, axis.lead_m_per_rad, source.kind, axis.J)
             except ValueError as exc:
-                raise ConfigError(f"axis {a}: the experiment did not give enough data ({exc}); give a longer "
-                                  "--travel") from None
+                raise ConfigError(f"axis {a}: the experiment did not give enough data: {exc}") from None
             bar.advance(axis=a, estimated="J, B, friction, resonance")
     plant = report.identified_plant(results, source.prior)
     header = [f"cosim identify {__version__}: measured on {source.label} at "
@@ -165,6 +164,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
         "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
         "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
         "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
+        "status": report.identification_status(results), "warnings": report.identification_warnings(results),
         "simulated_s": sum(r.simulated_s for r in records.values()),
         "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
     }
@@ -181,30 +181,7 @@ def identify(source: PlantSource, out: Path, axes: tuple[str, ...] = ("x", "y"),
 
 
 def format_summary(rep: IdentifyReport) -> str:
-    def fmt(e, scale=1.0, unit=""):
-        if e is None:
-            return "not resolved"
-        return f"{e.value * scale:.4g} +- {e.std * scale:.2g} {unit}".rstrip()
-
-    lines = []
-    for a, r in rep.results.items():
-        d, f = r.dynamics, r.friction
-        lines += [f"axis {a}:",
-                  f"  J                   {fmt(d.J, 1, 'kg m2')}",
-                  f"  B                   {fmt(r.B, 1, 'N m s/rad')}",
-                  f"  Coulomb friction    {fmt(f.coulomb, 1, 'N')}",
-                  f"  static friction     {fmt(f.static, 1, 'N')}",
-                  f"  Stribeck velocity   {fmt(f.stribeck_velocity, 1e3, 'mm/s')}",
-                  f"  pre-sliding travel  {fmt(r.presliding, 1e6, 'um')}",
-                  f"  first resonance     {fmt(d.resonance_frequency, 1, 'Hz')}"
-                  + (f", damping {fmt(d.resonance_damping)}" if d.resonance_damping else
-                     f" (none below {r.frf.frequency_Hz[-1]:.0f} Hz)"),
-                  f"  moving mass         {fmt(d.moving_mass, 1, 'kg')}",
-                  f"  screw stiffness     {fmt(d.screw_stiffness, 1e-6, 'N/um')}",
-                  f"  table encoder       resolution {fmt(r.table_sensor.resolution, 1e6, 'um')}, noise at rest "
-                  f"{r.table_sensor.noise_at_rest.value * 1e6:.3g} um"]
-    lines.append(f"{rep.simulated_s:.2f} s simulated, {rep.wall_time_s:.2f} s in all -> {rep.out}")
-    return "\n".join(lines) + "\n"
+    return report.summary_text(rep.results, rep.simulated_s, rep.wall_time_s, rep.out)
 
 
 def _handler(args: argparse.Namespace) -> int:
@@ -216,7 +193,7 @@ def _handler(args: argparse.Namespace) -> int:
     nominal = parse_assignments(args.nominal, "--nominal")
     axes = tuple(a.strip() for a in args.axes.split(",") if a.strip())
     settings = ExperimentSettings(travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
-                                  loop_bandwidth_Hz=args.loop_bandwidth)
+                                  jog_accel_m_s2=args.jog_accel, loop_bandwidth_Hz=args.loop_bandwidth)
     opener = fmu_source(args.fmu, params, nominal) if args.fmu is not None else plant_file_source(
         args.plant, params, nominal)
     with opener as source:
@@ -243,8 +220,12 @@ def register_cli(subparsers: Any) -> None:
     p.add_argument("--travel", type=float, default=0.1, metavar="M",
                    help="travel the experiments may use, centred on the start position [m] (default 0.1)")
     p.add_argument("--step", type=float, default=1e-3, help="communication step and sample time [s] (default 0.001)")
-    p.add_argument("--excitation", type=float, default=0.003, metavar="FRACTION",
-                   help="RMS of the multisine as a fraction of u_max (default 0.003: small enough not to open the backlash of a screw preloaded only by friction)")
+    p.add_argument("--excitation", type=float, default=None, metavar="FRACTION",
+                   help="RMS of the multisine as a fraction of u_max (default: what gives the prior model an RMS "
+                        "acceleration of 0.05 m/s^2, within 0.0005-0.1)")
+    p.add_argument("--jog-accel", type=float, default=None, metavar="M_S2",
+                   help="acceleration of the jogs [m/s^2] (default: a fifth of what u_max gives the prior model, "
+                        "at most 2)")
     p.add_argument("--loop-bandwidth", type=float, default=8.0, metavar="HZ",
                    help="bandwidth of the experiment's position loop [Hz] (default 8)")
     p.add_argument("--out", type=Path, default=Path("identified"), help="output folder (default identified)")
