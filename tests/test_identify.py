@@ -61,8 +61,12 @@ def changed_plant(tmp_path_factory):
 def test_estimates_land_near_the_values_set_in_the_fmu(changed_plant):
     truth, out = changed_plant
     data = json.loads((out / "identified.json").read_text())
+    assert data["status"] == "complete" and data["warnings"] == []
     for a in "xy":
         axis = data["axes"][a]
+        # the data choose the FMU's structure: a compliant screw, no spring to ground, no delay in the loop
+        assert axis["model_structure"]["chosen"] == "two-mass"
+        assert axis["ground_stiffness"] is None and axis["dead_time"] is None
         assert axis["J"]["value"] == pytest.approx(truth[f"J_{a}"], rel=0.05)
         assert axis["B"]["value"] == pytest.approx(truth[f"B_{a}"], rel=0.15)
         assert axis["coulomb_friction"]["value"] == pytest.approx(truth[f"F_c_{a}"], rel=0.10)
@@ -92,7 +96,11 @@ def test_identified_toml_is_a_plant_files_nominal_and_mechanics(changed_plant):
     assert plant.mechanics.y.screw_stiffness == pytest.approx(data["axes"]["y"]["screw_stiffness"]["value"],
                                                               rel=1e-5)
     assert plant.mechanics.x.viscous_friction == 0.0  # all of it is in B
-    assert plant.mechanics.x.backlash is None  # not measured: unknown
+    for a in "xy":  # the motor encoder measures the backlash, in the key 2dof's compensation reads
+        backlash = data["axes"][a]["backlash"]
+        assert backlash["status"] == "measured", backlash
+        assert abs(backlash["value"] - BACKLASH_M) <= 3 * backlash["std"], backlash
+        assert getattr(plant.mechanics, a).backlash == pytest.approx(backlash["value"], rel=1e-5)
     for name in ("bode.png", "friction.png", "timeseries.png", "experiments.npz"):
         assert (out / name).stat().st_size > 0
 

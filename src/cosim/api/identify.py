@@ -64,7 +64,8 @@ class Identified:
 def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
              params: Mapping[str, Any] | None = None, nominal: Mapping[str, Any] | None = None,
              axes: str | tuple[str, ...] = ("x", "y"), travel_m: float = 0.1, step_s: float = 1e-3,
-             excitation_fraction: float = 0.003, loop_bandwidth_Hz: float = 8.0, out: str | Path | None = None,
+             excitation_fraction: float | None = None, jog_accel_m_s2: float | None = None,
+             loop_bandwidth_Hz: float = 8.0, out: str | Path | None = None,
              plot: bool = True) -> Identified:
     """Measure a plant's nominal model, friction, first resonance and encoder, as ``cosim identify`` does.
 
@@ -85,8 +86,10 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         Travel the experiments may use, centred on the start position [m].
     step_s : float
         Communication step and sample time [s].
-    excitation_fraction : float
-        RMS of the multisine as a fraction of ``u_max`` [-].
+    excitation_fraction : float, optional
+        RMS of the multisine as a fraction of ``u_max`` [-] (default: sized from the prior model).
+    jog_accel_m_s2 : float, optional
+        Acceleration of the jogs [m/s^2] (default: sized from the prior model and ``u_max``).
     loop_bandwidth_Hz : float
         Bandwidth of the experiment's position loop [Hz].
     out : str or Path, optional
@@ -120,7 +123,7 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         fmu = bundled_fmu()
     names = tuple(a.strip() for a in axes.split(",") if a.strip()) if isinstance(axes, str) else tuple(axes)
     settings = ExperimentSettings(travel_m=travel_m, step_s=step_s, excitation_fraction=excitation_fraction,
-                                  loop_bandwidth_Hz=loop_bandwidth_Hz)
+                                  jog_accel_m_s2=jog_accel_m_s2, loop_bandwidth_Hz=loop_bandwidth_Hz)
     params, prior = dict(params or {}), dict(nominal or {})
     opener = fmu_source(Path(fmu), params, prior) if fmu is not None else plant_file_source(Path(plant), params,
                                                                                              prior)

@@ -32,7 +32,7 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or start value "
                                                                            "(repeatable), e.g. nonlinear=false")
     p.add_argument("--controller-param", action="append", metavar="NAME=VALUE",
-                   help="controller gain or filter parameter (repeatable), e.g. tau_s=0.002")
+                   help="controller gain or filter parameter (repeatable), e.g. tau_s=0.01")
     p.add_argument("--nominal", action="append", metavar="NAME=VALUE",
                    help="controller nominal model (J_x, B_x, K_x, ..., lead_mm_per_rev) and known mechanics "
                         "([mechanics] keys, e.g. coulomb_friction_x_N=40)")

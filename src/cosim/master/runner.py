@@ -17,14 +17,14 @@ from typing import Any
 
 from cosim.version import __version__
 from cosim.controllers.loading import controller_label, controller_parameters, make_controller
-from cosim.errors import ConfigError, CosimError, FmuCrash, OutputError
+from cosim.errors import UNHEALTHY_STATUSES, ConfigError, CosimError, FmuCrash, OutputError, UnhealthyRun
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
 from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.bundled_files import bundled_fmu
-from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, MemoryRecorder, NpyRecorder,
-                                     ProgressBar, ToolPointErrorObserver)
+from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, MemoryRecorder,
+                                     NpyRecorder, ProgressBar, ToolPointErrorObserver, path_size_m)
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 from cosim.master import native_exit
@@ -136,7 +136,9 @@ class RunReport:
 
     @property
     def exit_code(self) -> int:
-        return 0 if self.outcome.error is None else self.outcome.error.exit_code
+        if self.outcome.error is not None:
+            return self.outcome.error.exit_code
+        return UnhealthyRun.exit_code if self.summary.get("status") in UNHEALTHY_STATUSES else 0
 
 
 class PlantCache:
@@ -337,9 +339,15 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
             plant = IsolatedPlant(archive, inputs=inputs, outputs=None, timeout_s=config.timeout_s)
         else:
             plant = cache.slave(archive, inputs) if cache else FmuSlave(archive, inputs=inputs, outputs=None)
+        start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
+                      f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
+                      "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
+        unknown = described_by is None and config.identified is None
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
-                        extra_summary={"plant_description": None if described_by is None else str(described_by)})
+                        extra_summary={"plant_description": None if described_by is None else str(described_by)},
+                        notes=_mechanics_note(controller, nominal, unknown, f"the FMU {archive.path.name} (no "
+                                              "description of it was found)"), start_hint=start_hint)
 
 
 def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, Path | None]:
@@ -428,8 +436,13 @@ def _stop_time_s(config: RunConfig, trajectory=None, default_experiment=None) ->
 
 
 def _execute(config, plant, fmu_description, controller, trajectory, scenario, nominal, parameters, manipulators,
-             signals, initial_inputs, stop, extra_summary=None) -> RunReport:
-    """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs)."""
+             signals, initial_inputs, stop, extra_summary=None, notes=(), start_hint="") -> RunReport:
+    """Step ``plant`` to ``stop`` and write the result directory (shared by FMU and plant-file runs).
+
+    ``notes`` (what the run uses that the user should know) are said before the run, one console line each,
+    and recorded as ``notes``; ``start_hint`` tells a run whose plant starts away from the reference how to fix
+    it (the start mapping).
+    """
     _check_steps(config, steps_in(stop, config.step_s))
     out = None if config.out is None else Path(config.out)
     if out is None:
@@ -441,10 +454,18 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     observers = [recorder]
     errors = ErrorObserver(trajectory) if trajectory is not None else None
     tool_point = ToolPointErrorObserver(trajectory) if trajectory is not None else None
+    health = (HealthObserver(config.step_s, _command_limits(controller, nominal), path_size_m(trajectory))
+              if controller is not None and trajectory is not None else None)
     if errors is not None:
         observers += [errors, tool_point]
+    if health is not None:
+        observers.append(health)
     if config.progress:
         observers.append(ProgressBar())
+    design = _design_check(controller, nominal)
+    warnings = list(design["warnings"]) if design else []
+    for message in [*notes, *warnings]:
+        log.warning(message)
     master = Master(plant, config.step_s, stop, controller=controller, trajectory=trajectory,
                     manipulators=manipulators, observers=observers, signals=signals,
                     initial_inputs=initial_inputs)
@@ -456,8 +477,14 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         outcome = master.run(parameters)
     if getattr(recorder, "error", None) and outcome.error is None:  # the rows were computed but not all kept
         outcome.error = OutputError(recorder.error)
+    if controller is not None and outcome.steps:  # what the controller decided at its first sample
+        with contextlib.suppress(CosimError):
+            controller_values = controller_parameters(controller, config.controller)
     summary = _summary(config, fmu_description, controller, controller_values, trajectory, scenario, nominal,
                        parameters, master, outcome, errors, recorder, started)
+    verdict = _verdict(health, start_hint) if outcome.steps else None
+    _record_health(summary, verdict, design, warnings, outcome)
+    summary["notes"] = list(notes)
     if tool_point is not None:
         summary.update(tool_point.summary())
     summary.update(extra_summary or {})
@@ -470,6 +497,59 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
     if config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None:
         _plot(report)
     return report
+
+
+def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source: str) -> list[str]:
+    """One sentence when the controller runs on an ``undescribed`` plant with no mechanics known (friction,
+    backlash, screw): correct when nothing is known of the plant, but the user should know that every
+    compensation that needs them is off."""
+    if (controller is None or not undescribed
+            or any(getattr(nominal.mechanics, axis).known() for axis in ("x", "y"))):
+        return []
+    return [f"no mechanics are known for {source}: every compensation that needs friction, backlash or screw "
+            "figures is off (state them in a plant file's [mechanics] or with --nominal, or use --identified)"]
+
+
+def _verdict(health: HealthObserver | None, start_hint: str) -> dict[str, Any] | None:
+    """The health verdict of the run; a failure of the judgement itself never costs the run's summary."""
+    if health is None:
+        return None
+    try:
+        return health.verdict(start_hint)
+    except Exception as exc:  # a bug in the health module: the run's own figures stand
+        log.error("the run's health could not be judged (%s: %s); summary.json has no health figures",
+                  type(exc).__name__, exc)
+        return None
+
+
+def _command_limits(controller, nominal: NominalPlant) -> dict[str, float | None]:
+    """The command limit per axis [V]: the controller's own (``u_max_x``, ``u_max_y``), else the nominal model's."""
+    return {axis: getattr(controller, f"u_max_{axis}", getattr(nominal, axis).u_max) for axis in ("x", "y")}
+
+
+def _design_check(controller, nominal: NominalPlant) -> dict[str, Any] | None:
+    """Stability and margins of the preset's loops on its nominal model (:mod:`cosim.analysis.margins`);
+    ``None`` in open loop or for a controller that does not describe its loop."""
+    if controller is None:
+        return None
+    from cosim.analysis.margins import design_check
+
+    return design_check(controller, nominal)
+
+
+def _record_health(summary: dict[str, Any], verdict: dict[str, Any] | None, design: dict[str, Any] | None,
+                   warnings: list[str], outcome: RunOutcome) -> None:
+    """Put the design check, the run's health and every warning into ``summary``; a run that ended but diverged
+    or saturated gets that status and exit code 15 (its error message says why)."""
+    summary["design_check"] = design
+    summary["health"] = verdict
+    said_after = list(verdict["warnings"]) if verdict else []
+    for message in said_after:
+        log.warning(message)
+    summary["warnings"] = [*warnings, *said_after]
+    if verdict is not None and outcome.error is None and verdict["status"] in UNHEALTHY_STATUSES:
+        summary.update(status=verdict["status"], exit_code=UnhealthyRun.exit_code,
+                       error=f"the run {verdict['status']}: " + "; ".join(verdict["reasons"][:2]))
 
 
 def _run_plant_file(config: RunConfig, scenario) -> RunReport:
@@ -502,12 +582,20 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
                 manipulators.append(InputTable.from_csv(config.input_csv))
             stop = _stop_time_s(config, default_experiment=description.fmus[0].archive.model_description
                                 .defaultExperiment)
+        held = description.held_inputs(config.params)
         parameters = description.start_parameters(start_point, scenario.plant_parameters(nominal), config.params)
         plant = description.build_plant(isolate=config.isolate, timeout_s=config.timeout_s)
-        initial_inputs = {name: description.start_value(name) for name in plant.input_names}
+        initial_inputs = {name: held.get(name, description.start_value(name)) for name in plant.input_names}
+        start_hint = ("" if description.starts else
+                      f"; {description.path.name} maps no start position: add x0 and y0 to its [signals] (the FMU "
+                      "parameters of the initial table position), so that the plant starts where the reference does")
         return _execute(config, plant, description.fmus[0].archive.describe(), controller, trajectory, scenario,
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
-                        extra_summary={"plant": description.describe(), "plant_description": str(description.path)})
+                        extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
+                        notes=_mechanics_note(controller, nominal,
+                                              not description.mechanics_groups and config.identified is None,
+                                              f"the plant file {description.path.name} (it has no [mechanics])"),
+                        start_hint=start_hint)
 
 
 def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | None) -> NominalPlant:
@@ -559,7 +647,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
             "sample_time_s": controller.sample_time_s, "parameters": controller_values,
             "signals": list(controller.signal_names)},
         "nominal_model": nominal.to_dict() if controller is not None else None,
-        "mechanics": nominal.mechanics.to_table() if controller is not None else None,
+        "mechanics": getattr(controller, "mechanics", nominal.mechanics).to_table() if controller is not None else None,
         "identified": None if config.identified is None else str(config.identified),
         "trajectory": None if trajectory is None else trajectory.describe(),
         "scenario": {**scenario.describe(), "plant_values": scenario.plant_parameters(nominal)},
