@@ -185,7 +185,9 @@ def test_identify_measures_the_fmus_inertia_and_damping(tmp_path: Path) -> None:
     assert identified.nominal["B_x"] == pytest.approx(B, rel=0.05)
     assert 0 < identified.uncertainty["J_x"] < 0.02 * J
     assert "K_x" not in identified.uncertainty and "J_y" not in identified.uncertainty  # given, not measured
-    assert set(identified.mechanics) >= {"coulomb_friction_x_N", "resonance_frequency_x_Hz"}
+    assert "coulomb_friction_x_N" in identified.mechanics
+    assert set(identified.mechanics) - {k for k in identified.mechanics if k.startswith("viscous")} <= set(
+        identified.uncertainty)  # every measured mechanics value comes with its uncertainty
     saved = identified.save(tmp_path)
     assert saved == tmp_path / "identified.toml"
     run = cosim.simulate(identified=saved, stop_time_s=STOP_S)
