@@ -104,7 +104,7 @@ def test_the_folder_holds_one_test_and_the_cli_prints_the_table(tmp_path: Path, 
     # a second test into the same folder replaces it whole
     assert main(["circular-test", "--fmu", str(FMU), "--controller", "p", "--param", "nonlinear=false",
                  "--directions", "ccw", "--no-plot", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["ccw", "circular_test.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".cosim-result.json", "ccw", "circular_test.json"]
     assert not list(tmp_path.glob(".ct.*"))
 
 

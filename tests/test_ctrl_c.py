@@ -34,14 +34,19 @@ def _staged_bytes(parent: Path) -> int:
     return sum(p.stat().st_size for p in parent.glob(".run.staging-*/timeseries.csv"))
 
 
+@pytest.mark.parametrize("how", ["sigint-group", "sigterm"])
 @pytest.mark.parametrize("controller", ["ccc_dob", str(REPO / "examples" / "feedforward_p_controller.py")],
                          ids=["compiled-preset", "python-controller"])
-def test_sigint_to_the_process_group_keeps_every_row_and_exits_130(tmp_path, controller):
+def test_sigint_to_the_process_group_or_sigterm_keeps_every_row(tmp_path, controller, how):
+    """Ctrl-C (SIGINT to the group) exits 130; SIGTERM (``kill PID``, a CI timeout) is handled the same, exit 143;
+    either way no plot is drawn and no extracted FMU is left in TMPDIR."""
     out = tmp_path / "run"
+    temp = tmp_path / "tmp"
+    temp.mkdir()
     command = _cosim_script() + ["run", "--fmu", str(REPO / "fmus" / "xytable.fmu"), "--controller", controller,
-                                 "--stop-time", "400", "--out", str(out), "--no-plot"]
+                                 "--stop-time", "400", "--out", str(out)]
     child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
-                             preexec_fn=_default_sigint, cwd=tmp_path)
+                             preexec_fn=_default_sigint, cwd=tmp_path, env={**os.environ, "TMPDIR": str(temp)})
     csv_path = out / "timeseries.csv"
     deadline = time.monotonic() + 60
     try:
@@ -49,16 +54,23 @@ def test_sigint_to_the_process_group_keeps_every_row_and_exits_130(tmp_path, con
             assert time.monotonic() < deadline, "the run wrote nothing"
             time.sleep(0.02)
         assert child.poll() is None, "the run ended before the interrupt"
-        os.killpg(child.pid, signal.SIGINT)  # what the terminal does on Ctrl-C
+        if how == "sigint-group":
+            os.killpg(child.pid, signal.SIGINT)  # what the terminal does on Ctrl-C
+        else:
+            child.send_signal(signal.SIGTERM)  # what kill PID does
         _, err = child.communicate(timeout=60)
     finally:
         if child.poll() is None:
             os.killpg(child.pid, signal.SIGKILL)
     err = err.decode()
-    assert child.returncode == 130, err
+    code = 130 if how == "sigint-group" else 143
+    assert child.returncode == code, err
     assert "Traceback" not in err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["exit_code"] == 130 and summary["status"] == "failed" and "interrupted" in summary["error"]
+    assert summary["exit_code"] == code and summary["status"] == "failed" and "interrupted" in summary["error"]
+    assert ("SIGTERM" in summary["error"]) == (how == "sigterm")
+    assert not list(out.glob("*.png"))  # interrupted: no plots drawn
+    assert not list(temp.iterdir())  # no extracted FMU left behind
     lines = csv_path.read_text().splitlines()
     header = lines[0].split(",")
     rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])

@@ -28,6 +28,6 @@ def test_gitignore_covers_the_output_folders_the_readme_creates() -> None:
                if line.strip() and not line.startswith("#")}
     text = (REPO / "README.md").read_text()
     created = set(re.findall(r"--out ([\w.-]+)", text)) | set(re.findall(r"--junit ([\w.-]+)/", text))
-    created |= {"results", "sweep-results"}  # the defaults of cosim run and cosim sweep
+    created |= {"results"}  # every command's default folder is under it (results/run, results/sweep, ...)
     folders = {c.split("/")[0] for c in created if "." not in c.split("/")[0] and not c.isupper()}  # DIR: a placeholder
     assert folders <= ignored, f"add {sorted(folders - ignored)} to .gitignore"

@@ -207,8 +207,9 @@ def test_identification_of_linear_axes_without_a_motor_encoder(vendor, tmp_path)
 def test_a_prior_far_off_is_refused_instead_of_measuring_the_oscillating_loop(tmp_path, capsys):
     out = tmp_path / "id"
     out.mkdir()
-    (out / "identified.toml").write_text("[nominal]\n")  # an earlier result must not survive a failed one
+    (out / "identified.toml").write_text("[nominal]\n")  # an earlier result: a failed one leaves it alone
     assert main(["identify", "--fmu", str(FMU), "--axes", "x", "--nominal", "J_x=4.36e-3", "--out", str(out),
                  "--no-plot"]) == 2
     assert "did not follow its reference" in capsys.readouterr().err
-    assert not (out / "identified.toml").exists()
+    assert (out / "identified.toml").read_text() == "[nominal]\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["id"]  # no staging folder or lock left beside it

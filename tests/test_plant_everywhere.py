@@ -97,7 +97,7 @@ def test_a_check_case_can_name_a_plant_file(vendor, tmp_path):
         f"{limit * 1.000001!r}", f"{limit * 0.999!r}"))
     out = tmp_path / "check"
     assert main(["check", str(cases / "stage.toml"), "--out", str(out)]) == 0
-    summary = json.loads(next(out.rglob("summary.json")).read_text())
+    summary = json.loads((out / "stage" / "summary.json").read_text())
     for key in METRICS:
         assert summary[key] == reference[key], key
     assert summary["plant_description"].endswith("torque_stage.toml")

@@ -149,11 +149,12 @@ def test_a_run_failing_before_its_first_step_leaves_the_previous_result_untouche
 
 def test_a_failed_run_replaces_the_folder_with_its_rows_and_a_failed_summary(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    assert main(run_args(out, stop_time_s=0.5)) == 0
-    (out / "contour_error.png").write_bytes(b"an old plot")
+    assert main([a for a in run_args(out, stop_time_s=0.5) if a != "--no-plot"]) == 0
+    assert (out / "contour_error.png").is_file()  # a plot of the earlier run
     ctrl = controller_file(tmp_path, update="if t > 0.1: raise ValueError('diverged')")
     assert main(run_args(out, "--controller", str(ctrl))) == 5
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeseries.csv"]  # no stale plot
+    assert sorted(p.name for p in out.iterdir()) == [".cosim-result.json", "summary.json",
+                                                     "timeseries.csv"]  # no stale plot
     s = summary(out)
     assert s["status"] == "failed" and s["complete"] is False and s["exit_code"] == 5
     assert "diverged" in s["error"] and data_rows(out) == s["rows_written"] == 102
@@ -162,7 +163,7 @@ def test_a_failed_run_replaces_the_folder_with_its_rows_and_a_failed_summary(tmp
 def test_a_folder_holding_other_files_is_refused(tmp_path: Path, capsys) -> None:
     (tmp_path / "notes.txt").write_text("mine")
     assert main(run_args(tmp_path)) == 12
-    assert "holds files that cosim did not write (notes.txt" in capsys.readouterr().err
+    assert "holds files that are not part of a cosim result (notes.txt" in capsys.readouterr().err
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 

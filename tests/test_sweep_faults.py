@@ -133,9 +133,18 @@ def test_a_sweep_of_too_many_points_is_refused_before_it_starts(tmp_path, capsys
     assert not (tmp_path / "s").exists()
 
 
-def test_a_scheduler_address_that_is_not_an_address_is_a_message(tmp_path, capsys):
+@pytest.mark.parametrize("address", ["not a url", "notanaddress"])
+def test_a_scheduler_address_that_is_not_an_address_is_a_message_and_keeps_the_previous_sweep(tmp_path, capsys,
+                                                                                               address):
     pytest.importorskip("distributed")
-    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--scheduler", "not a url",
-                 "--out", str(tmp_path / "s")]) == 2
+    out = tmp_path / "s"
+    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--stop-time", "0.05", "--workers", "1",
+                 "--out", str(out)]) == 0
+    before = (out / "sweep.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--scheduler", address,
+                 "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "cannot reach the Dask scheduler at 'not a url'" in err and "Traceback" not in err
+    assert f"--scheduler {address!r} is not a scheduler address: give it as tcp://HOST:PORT" in err
+    assert "Traceback" not in err
+    assert (out / "sweep.csv").read_bytes() == before  # the previous sweep is untouched

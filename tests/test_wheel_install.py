@@ -101,13 +101,14 @@ def test_run_and_paper_from_an_empty_folder(installed, tmp_path: Path) -> None:
     cosim = str(bin_dir / "cosim")
     result = _run([cosim, "run"], cwd=tmp_path, env=env)
     assert "contour error mean" in result.stdout
-    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    summary = json.loads((tmp_path / "results" / "run" / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["steps"] > 2000
     assert Path(summary["fmu"]["file"]).is_relative_to(bin_dir.parent)  # the wheel's bundled plant
-    assert sorted(p.name for p in (tmp_path / "results").glob("*.png"))  # the plots import from the wheel
-    _run([cosim, "paper", "--out", "paper-results"], cwd=tmp_path, env=env)
-    assert (tmp_path / "paper-results" / "table1.md").is_file()
-    assert len(list((tmp_path / "paper-results").glob("fig*.png"))) == 12
+    assert sorted(p.name for p in (tmp_path / "results" / "run").glob("*.png"))  # the plots import from the wheel
+    _run([cosim, "paper"], cwd=tmp_path, env=env)  # its default folder beside the run's
+    assert (tmp_path / "results" / "paper" / "table1.md").is_file()
+    assert len(list((tmp_path / "results" / "paper").glob("fig*.png"))) == 12
+    assert (tmp_path / "results" / "run" / "summary.json").is_file()
 
 
 @pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None, reason="no C compiler")

@@ -159,4 +159,5 @@ EXIT_CODES = {
     14: "FMU asked to end the simulation (FMI 3.0 terminateSimulation)",
     15: "the run ended but its result is not meaningful: it diverged or its command sat at the limit",
     130: "interrupted (Ctrl-C)",
+    143: "terminated (SIGTERM): handled as Ctrl-C, the results so far kept",
 }

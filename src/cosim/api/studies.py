@@ -247,7 +247,7 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
           trajectory: str = "circle", scenario: str = "nominal", params: Mapping[str, Any] | None = None,
           nominal: Mapping[str, Any] | None = None, step_s: float = 1e-3, stop_time_s: float | None = None,
           workers: int | None = None, scheduler: str | None = None, keep_timeseries: bool = False,
-          timeout_s: float | None = None, max_points: int | None = None, out: str | Path = "sweep-results",
+          timeout_s: float | None = None, max_points: int | None = None, out: str | Path = "results/sweep",
           progress: bool = False, run_options: Mapping[str, Any] | None = None) -> SweepResult:
     """A grid or seeded Monte-Carlo study over parameters, run in parallel, as ``cosim sweep`` runs it.
 

@@ -13,7 +13,7 @@ from cosim.errors import ConfigError
 from cosim.studies.check.cases import discover_cases
 from cosim.studies.check.limits import rewrite_limits, suggested_limits_toml
 from cosim.studies.check.reports import format_table, junit_xml, markdown_summary
-from cosim.studies.check.runs import run_cases
+from cosim.studies.check.runs import check_into
 
 #: Exit code of ``cosim check`` when a case fails (bad case files raise ConfigError, exit code 2).
 EXIT_FAILED = 1
@@ -94,7 +94,7 @@ def handler(args: argparse.Namespace) -> int:
     check_writable(args.summary, "--summary")
     out = args.out or DEFAULT_OUT
     started = time.perf_counter()
-    results = run_cases(cases, out, args.jobs, args.update)
+    results = check_into(cases, out, args.jobs, args.update)
     elapsed = time.perf_counter() - started
     print(format_table(results))
     print(f"{len(cases)} cases in {elapsed:.1f} s; results in {out}")

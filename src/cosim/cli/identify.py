@@ -13,8 +13,8 @@ def _handler(args: argparse.Namespace) -> int:
     from cosim.api.identify import identify
     from cosim.config import parse_assignments
 
-    if (args.fmu is None) == (args.plant is None):
-        raise ConfigError("give either --fmu FMU or --plant PLANT.toml")
+    if args.fmu is not None and args.plant is not None:
+        raise ConfigError("give either --fmu FMU or --plant PLANT.toml, not both")
     identified = identify(fmu=args.fmu, plant=args.plant, params=parse_assignments(args.param, "--param"),
                           nominal=parse_assignments(args.nominal, "--nominal"), axes=args.axes,
                           travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
@@ -33,7 +33,8 @@ def register_cli(subparsers: Any) -> None:
                     "([nominal] and [mechanics] in the plant-file format), identified.json (every number with its "
                     "uncertainty) and plots. K, the lead and u_max come from the prior nominal model (the plant "
                     "file's [nominal], or the canonical one with --nominal overrides).")
-    p.add_argument("--fmu", type=Path, help="plant FMU with cosim's signal names (u_x, x, theta_x, ...)")
+    p.add_argument("--fmu", type=Path,
+                   help="plant FMU with cosim's signal names (u_x, x, theta_x, ...); default: the bundled xytable.fmu")
     p.add_argument("--plant", type=Path, metavar="PLANT.toml", help="plant description file (instead of --fmu)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")
     p.add_argument("--nominal", action="append", metavar="NAME=VALUE",
@@ -50,6 +51,6 @@ def register_cli(subparsers: Any) -> None:
                         "at most 2)")
     p.add_argument("--loop-bandwidth", type=float, default=8.0, metavar="HZ",
                    help="bandwidth of the experiment's position loop [Hz] (default 8)")
-    p.add_argument("--out", type=Path, default=Path("identified"), help="output folder (default identified)")
+    p.add_argument("--out", type=Path, default=Path("results/identify"), help="output folder (default %(default)s)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.set_defaults(func=_handler)

@@ -10,13 +10,16 @@ def _add_info_parser(sub) -> None:
     p = sub.add_parser("info", help="print an FMU's variables, units and capabilities",
                        description="Print an FMU's model description: capabilities, default experiment, and every "
                                    "variable with causality, variability, type, start value, unit and description.")
-    p.add_argument("--fmu", type=Path, required=True, metavar="FMU", help="the .fmu file to describe")
+    p.add_argument("--fmu", type=Path, metavar="FMU", help="the .fmu file to describe (default: the bundled xytable.fmu)")
     p.set_defaults(func=_cmd_info)
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
+    from cosim.bundled_files import bundled_fmu
     from cosim.fmi import FmuArchive
 
+    if args.fmu is None:
+        args.fmu = bundled_fmu()
     with FmuArchive(args.fmu, runnable=False) as archive:  # described even if it cannot run here
         print(archive.info_text())
     return 0

@@ -80,8 +80,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        return 130
+        from cosim.master import termination
+
+        print(f"cosim: interrupted ({termination.interruption()})", file=sys.stderr)
+        return termination.interrupted_exit_code()
     except BrokenPipeError:  # `cosim info ... | head`: the reader left; say nothing more
         sys.stderr.close()
         return 0
@@ -90,9 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def console_main() -> None:
     """The ``cosim`` command: :func:`main` in a process where native code that calls ``exit()`` during a run is
     reported as a failed run (exit code 9) instead of ending it with the status it chose."""
-    from cosim.master import native_exit
+    from cosim.master import native_exit, termination
 
     native_exit.install()
+    termination.install()
     try:
         code = main()
     except SystemExit as exc:  # argparse: --help, usage errors
@@ -100,8 +103,8 @@ def console_main() -> None:
         if exc.code is not None and not isinstance(exc.code, int):
             print(exc.code, file=sys.stderr)
     except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        code = 130
+        print(f"cosim: interrupted ({termination.interruption()})", file=sys.stderr)
+        code = termination.interrupted_exit_code()
     except BaseException:  # a bug in cosim: the traceback, and never exit code 0
         import traceback
 

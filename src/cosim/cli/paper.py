@@ -13,7 +13,7 @@ def register_cli(subparsers) -> None:
     p = subparsers.add_parser("paper", help="regenerate the paper's Table 1 and Figs. 4-9, with 2dof beside them",
                               description=PAPER_DOC)
     p.add_argument("--fmu", type=Path, help="plant FMU (default: the bundled xytable.fmu)")
-    p.add_argument("--out", type=Path, default=Path("paper-results"), help="output folder (default %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default %(default)s)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--readme", type=Path, help="also write the table and a figure into this README")

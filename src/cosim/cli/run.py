@@ -40,7 +40,7 @@ def _add_run_parser(sub) -> None:
                    help="identified.toml of `cosim identify`: the controller's nominal model and mechanics "
                         "(instead of the canonical model or the plant file's [nominal]; --nominal applies on top)")
     p.add_argument("--input", type=Path, dest="input_csv", help="open-loop inputs, FMI Cross-Check CSV layout")
-    p.add_argument("--out", type=Path, help="result directory (default results)")
+    p.add_argument("--out", type=Path, help="result directory (default results/run)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.add_argument("--timeseries", choices=("csv", "npy", "none"), dest="timeseries_format",
                    help="time-series file: csv (default), npy (binary, cheapest per step) or none")
@@ -74,7 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_plot:
         fields["plot"] = False
     choose_plant(fields, args.fmu, args.plant)
-    fields.setdefault("out", Path("results"))
+    fields.setdefault("out", Path("results/run"))
     if "timeseries_format" in fields:
         fields["timeseries"] = fields.pop("timeseries_format")
     result = simulate(**fields, progress=True)

@@ -14,7 +14,7 @@ from cosim.errors import ConfigError
 def _description() -> str:
     import cosim.studies.sweep
 
-    return cosim.studies.sweep.__doc__ + ("\nResults go to OUT (default sweep-results/): sweep.csv (one row per\n"
+    return cosim.studies.sweep.__doc__ + ("\nResults go to OUT (default results/sweep/): sweep.csv (one row per\n"
                                           "point, with its status and error), sweep.parquet where pyarrow is\n"
                                           "installed, and the plot sweep_contour_error_mean_mm.png.\n")
 
@@ -50,7 +50,7 @@ def register_cli(subparsers) -> None:
                    help="end a point that runs longer than SECONDS (its worker process is killed; recorded as "
                         "timed out)")
     p.add_argument("--max-points", type=int, metavar="N", help="allow a sweep of more than 100000 points (up to N)")
-    p.add_argument("--out", type=Path, default=Path("sweep-results"), metavar="OUT",
+    p.add_argument("--out", type=Path, default=Path("results/sweep"), metavar="OUT",
                    help="result folder: sweep.csv, sweep.parquet, the plot, runs/ (default %(default)s)")
     p.set_defaults(func=_cmd_sweep)
 

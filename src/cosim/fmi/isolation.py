@@ -491,6 +491,7 @@ def _child_main(conn, shared, fmu_path: str, inputs: tuple[str, ...], outputs: t
                 instance_name: str, work_dir: str, log_level: int) -> None:
     """The child's loop: one FMU instance, driven by the parent's requests until it asks to close."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's SIGTERM-as-Ctrl-C: a SIGTERM ends a worker
     try:  # a crashing FMU leaves no core file behind
         import resource
 

@@ -20,8 +20,6 @@ from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
 from cosim.results.progress import Progress
 
-OUTPUT_FILES = ("identified.toml", "identified.json", "experiments.npz", "bode.png", "friction.png",
-                "timeseries.png")
 
 
 @dataclasses.dataclass
@@ -128,16 +126,28 @@ def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x"
     ConfigError
         Bad settings or axes.
     SimulationError
-        The plant failed during an experiment (nothing is written then; earlier results in ``out`` are removed).
+        The plant failed during an experiment (nothing is written then; an earlier result in ``out`` stays).
+    OutputError
+        ``out`` cannot be used (a file, not writable, holding other files) or is in use by another command.
     """
+    if not axes:
+        raise ConfigError("--axes names no axis: give x, y or x,y")
     for a in axes:
         if a not in ("x", "y"):
             raise ConfigError(f"--axes: unknown axis {a!r}; use x, y or x,y")
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        for name in OUTPUT_FILES:  # no stale result of an earlier identification next to this one
-            (out / name).unlink(missing_ok=True)
+    if out is None:
+        return _identify(source, None, axes, settings, plot)
+    from cosim.results.folder import ResultFolder
+
+    with ResultFolder(out, command="identify") as folder:  # locked, staged, replaced whole when it succeeds
+        rep = _identify(source, folder.staging, axes, settings, plot)
+        folder.commit()
+    rep.out = Path(out)
+    return rep
+
+
+def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], settings: ExperimentSettings,
+              plot: bool) -> IdentifyReport:
     started = time.perf_counter()
     records: dict[str, AxisRecord] = {}
     results: dict[str, AxisIdentification] = {}

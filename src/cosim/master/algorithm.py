@@ -288,8 +288,11 @@ class Master:
             self._rows_reached = compiled.row
 
     def _interrupted(self, t: float) -> SimulationError:
-        error = SimulationError(f"interrupted at t = {t:.9g} s; the results up to it are kept", t)
-        error.exit_code = 130
+        from cosim.master import termination
+
+        error = SimulationError(f"interrupted ({termination.interruption()}) at t = {t:.9g} s; the results up to "
+                                "it are kept", t)
+        error.exit_code = termination.interrupted_exit_code()
         return error
 
     def _event_step(self, ev: ValueChange) -> int:

@@ -21,6 +21,7 @@ from typing import Callable, Iterator
 #: ``handler(status) -> exit code`` of the armed run, or ``None``.
 _handler: Callable[[int], int] | None = None
 _callback = None  # the ctypes thunk, kept alive for the life of the process
+_real_exit = os._exit  # what ends the process, also while a run has os._exit routed through its salvage
 
 
 def _on_native_exit(status: int, _arg) -> None:
@@ -31,7 +32,7 @@ def _on_native_exit(status: int, _arg) -> None:
         code = handler(status)
     except BaseException:  # noqa: BLE001 - the process is ending: never let it end with status 0
         code = 9
-    os._exit(code)
+    _real_exit(code)
 
 
 def install() -> bool:
@@ -59,13 +60,33 @@ def install() -> bool:
 @contextlib.contextmanager
 def armed(handler: Callable[[int], int]) -> Iterator[None]:
     """While in the block, an ``exit(status)`` from native code calls ``handler(status)`` and ends the process
-    with the exit code it returns."""
+    with the exit code it returns. In the ``cosim`` command (after :func:`install`) so does ``os._exit(status)``
+    from Python code (a controller) in this process."""
     global _handler
     previous, _handler = _handler, handler
+    routed = _callback is not None and os._exit is _real_exit
+    if routed:
+        os._exit = _guarded_exit(_real_exit, os.getpid())
     try:
         yield
     finally:
         _handler = previous
+        if routed:
+            os._exit = _real_exit
+
+
+def _guarded_exit(real_exit: Callable[[int], None], pid: int) -> Callable[[int], None]:
+    def exit_during_run(status: int) -> None:
+        handler = _handler
+        if handler is None or os.getpid() != pid:  # not armed any more, or a forked child ending: as asked
+            real_exit(status)
+        try:
+            code = handler(status)
+        except BaseException:  # noqa: BLE001 - the process is ending: never let it end with status 0
+            code = 9
+        real_exit(code)
+
+    return exit_during_run
 
 
 def exit_process(code: int) -> None:
@@ -76,4 +97,4 @@ def exit_process(code: int) -> None:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()
-        os._exit(code)
+        _real_exit(code)

@@ -108,7 +108,7 @@ class RunConfig:
     identified: Path | None = None
     controller_sample_time_s: float | None = None
     input_csv: Path | None = None
-    out: Path | None = Path("results")
+    out: Path | None = Path("results/run")
     plot: bool = True
     progress: bool = True
     timeseries_format: str = "csv"
@@ -266,9 +266,10 @@ def _salvage_after_exit(folder: ResultFolder, status: int) -> int:
     """Native code called ``exit(status)`` during the run: write a failed summary, keep the rows, say so."""
     recorder, master = _LIVE.get("recorder"), _LIVE.get("master")
     rows = getattr(recorder, "rows_written", 0)
-    message = (f"native code (the FMU, or a library the controller calls) called exit({status}) during the run, "
-               f"after {rows} recorded rows, which ended the process; the run is lost from there. Run an FMU "
-               "that does this with --isolate")
+    message = (f"the FMU or the controller (its own code or a library it calls) called exit({status}) (or "
+               f"os._exit) during the run, after {rows} recorded rows, which ended the process; the run is lost "
+               "from there. Run an FMU that does this with --isolate; a controller must return its commands or "
+               "raise an exception")
     summary = {"status": "failed", "complete": False, "error": message, "exit_code": FmuCrash.exit_code,
                "rows_written": rows, "steps_planned": getattr(master, "total_steps", None),
                "columns": list(getattr(master, "columns", ())), "cosim_version": __version__}
@@ -494,7 +495,9 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         return RunReport(config, outcome, summary, out, timeseries=recorder.timeseries())
     write_json_atomic(out / "summary.json", summary)
     report = RunReport(config, outcome, summary, out)
-    if config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None:
+    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
+    if (config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None
+            and not interrupted):
         _plot(report)
     return report
 

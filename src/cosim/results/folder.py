@@ -6,12 +6,17 @@ run: the previous one, untouched, until the new run has files, then the new one.
 the folder (``.NAME.lock``, an ``fcntl.flock`` lock that the system releases when the process dies,
 even of SIGKILL) keeps a second run out of a folder that is being written. Staging folders left by a
 killed process are removed by the next run into the same folder.
+
+Every command that writes a folder takes it the same way (run, circular-test, identify, sweep, paper, check). A
+result carries a marker (``.cosim-result.json``: the command, the version, the entries it wrote), so that a
+command replaces only a result of its own kind, and never a folder holding the user's files or another result.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import json
 import ctypes.util
 import errno
 import fcntl
@@ -26,10 +31,39 @@ from cosim.errors import OutputBusy, OutputError
 
 log = logging.getLogger("cosim.run")
 
-#: Entries of a folder that cosim writes; a folder holding anything else is not replaced.
+#: The marker a result folder carries: which command wrote it and what.
+MARKER = ".cosim-result.json"
+
+#: Entries of a result folder written before the marker existed (a folder holding anything else is not replaced).
 _RESULT_NAMES = re.compile(r"^(timeseries\.(csv|npy|columns\.txt)|summary\.json|sweep\.(csv|parquet)|runs|"
                            r"table1\.(csv|md)|.*\.png|\.(summary|circular_test)\.json\..*\.tmp|\.sweep\.csv\.tmp|"
-                           r"\..*\.lock|circular_test\.json|cw|ccw)$")
+                           r"\..*\.lock|circular_test\.json|cw|ccw|identified\.(toml|json)|experiments\.npz|"
+                           r"\.identified\.toml\..*\.tmp)$")
+
+#: Entries any folder may hold while a command writes it (temporary files, locks of nested results).
+_TRANSIENT = re.compile(r"^(\..*\.tmp|\..*\.lock|\..*\.staging-\d+|\..*\.old-\d+)$")
+
+
+def read_marker(folder: Path) -> dict | None:
+    """The marker of a result folder (``None``: no marker, or unreadable)."""
+    try:
+        data = json.loads((Path(folder) / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _legacy_command(names: set[str]) -> str:
+    """The command that wrote a result folder without a marker, from its files."""
+    if "identified.toml" in names or "identified.json" in names:
+        return "identify"
+    if "table1.csv" in names or "table1.md" in names:
+        return "paper"
+    if "sweep.csv" in names:
+        return "sweep"
+    if "circular_test.json" in names:
+        return "circular-test"
+    return "run"
 
 
 def _exchange(a: Path, b: Path) -> bool:
@@ -54,7 +88,9 @@ class ResultFolder:
     Parameters
     ----------
     out : Path
-        The result folder. It must be new, empty, or hold a cosim result (it is replaced whole).
+        The result folder. It must be new, empty, or hold a result of the same ``command`` (it is replaced whole).
+    command : str
+        The command writing it (``run``, ``sweep``, ...), as the user types it after ``cosim``.
     in_place : bool
         Write into ``out`` itself (``staging`` is ``out``), for work whose partial results must be
         visible as they grow (a sweep's table): the previous result is moved aside to
@@ -68,7 +104,8 @@ class ResultFolder:
         The folder cannot be used: a file, under a file, not writable, holding other files (exit code 12).
     """
 
-    def __init__(self, out: str | Path, in_place: bool = False) -> None:
+    def __init__(self, out: str | Path, command: str = "run", in_place: bool = False) -> None:
+        self.command = command
         self.in_place = in_place
         out = Path(out)
         if out.is_symlink():
@@ -92,6 +129,8 @@ class ResultFolder:
                     os.rename(self.out, self._aside)
                 self.staging = self.out
             self.staging.mkdir()
+            if self.in_place:  # partial results are visible as they grow: mark them as this command's now
+                self._write_marker(entries=None)
         except OSError as exc:
             self.release()
             raise OutputError.from_os_error(exc, self.out) from exc
@@ -131,11 +170,44 @@ class ResultFolder:
     def _check_contents(self) -> None:
         if not self.out.is_dir():
             return
-        foreign = sorted(p.name for p in self.out.iterdir() if not _RESULT_NAMES.match(p.name))
+        names = {p.name for p in self.out.iterdir()} - {MARKER}
+        names = {n for n in names if not _TRANSIENT.match(n)}
+        if not names:
+            return
+        marker = read_marker(self.out)
+        if marker is not None:
+            owner, written = marker.get("command"), marker.get("entries")
+            if owner != self.command:
+                raise OutputError(self._refusal(f"holds the result of `cosim {owner}`"))
+            foreign = sorted(names - set(written)) if isinstance(written, list) else sorted(
+                n for n in names if not _RESULT_NAMES.match(n))
+        else:
+            nested = sorted(n for n in names if read_marker(self.out / n) is not None)
+            if nested:
+                shown = ", ".join(f"{n}/" for n in nested[:5]) + (", ..." if len(nested) > 5 else "")
+                raise OutputError(self._refusal(f"holds other cosim results ({shown})"))
+            foreign = sorted(n for n in names if not _RESULT_NAMES.match(n))
+            owner = _legacy_command(names)
+            if not foreign and owner != self.command:
+                raise OutputError(self._refusal(f"holds the result of `cosim {owner}`"))
         if foreign:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-            raise OutputError(f"--out {self.out} holds files that cosim did not write ({shown}); a run replaces its "
-                              "whole --out folder, so give a new or empty folder, or one holding a cosim result")
+            raise OutputError(self._refusal(f"holds files that are not part of a cosim result ({shown})"))
+
+    def _refusal(self, what: str) -> str:
+        return (f"--out {self.out} {what}; `cosim {self.command}` replaces its whole --out folder, so it leaves "
+                "this one alone: give a new or empty folder, or one holding an earlier "
+                f"`cosim {self.command}` result")
+
+    def _write_marker(self, entries: list[str] | None) -> None:
+        from cosim.version import __version__
+
+        data = {"command": self.command, "cosim_version": __version__,
+                "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "entries": entries}
+        path = self.staging / MARKER
+        tmp = path.with_name(f"{MARKER}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        os.replace(tmp, path)
 
     def _lock(self) -> None:
         while True:
@@ -160,9 +232,14 @@ class ResultFolder:
             if same:
                 break
             os.close(fd)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
         self._lock_fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
+        except OSError as exc:  # a full disk: the lock holds all the same, only its note of the holder is lost
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+                self.release()
+                raise OutputError.from_os_error(exc, self._lock_path) from exc
 
     def release(self) -> None:
         """Give the folder back (the lock file is removed)."""
@@ -194,6 +271,12 @@ class ResultFolder:
         """Put the staging folder in the place of ``--out`` (the previous result is removed)."""
         if self.committed:
             return
+        try:
+            self._write_marker(sorted(p.name for p in self.staging.iterdir()
+                                      if p.name != MARKER and not _TRANSIENT.match(p.name)))
+        except OSError as exc:  # the result is kept all the same; a later command treats it as an unmarked one
+            log.warning("could not mark %s as a cosim %s result: %s", self.out, self.command,
+                        OutputError.from_os_error(exc, self.staging / MARKER))
         if self.in_place:
             shutil.rmtree(self._aside, ignore_errors=True)
             self.committed = True

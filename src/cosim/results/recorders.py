@@ -56,9 +56,9 @@ class CsvRecorder(Observer):
 
     def start(self, columns: Sequence[str], total_steps: int) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = self.path.open("wb")
-        self._fh.write(header_line(columns))
-        self._fh.flush()
+        self._fh = self.path.open("wb", buffering=0)  # unbuffered: what a write returns is on disk or refused
+        self._write_all(header_line(columns))
+        self._good_bytes = self._fh.tell()
         background = self.background
         if background is None:
             background = (total_steps >= self.background_from_steps and (os.cpu_count() or 1) >= 2
@@ -70,8 +70,25 @@ class CsvRecorder(Observer):
             self._thread.start()
 
     def _write(self, rows: np.ndarray) -> None:
-        self._fh.write(format_rows(rows))
-        self._fh.flush()
+        try:
+            self._write_all(format_rows(rows))
+        except OSError:  # a full disk, a size limit: cut the file back to the rows written whole
+            self._cut_back()
+            raise
+        self._good_bytes = self._fh.tell()
+        self.rows_written += len(rows)
+
+    def _write_all(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[self._fh.write(view):]
+
+    def _cut_back(self) -> None:
+        import contextlib
+
+        with contextlib.suppress(OSError, ValueError):
+            os.truncate(self._fh.fileno(), self._good_bytes)
+            self._fh.seek(self._good_bytes)
 
     def _write_queued(self) -> None:
         while True:
@@ -95,7 +112,6 @@ class CsvRecorder(Observer):
                 self._write(rows)
             except OSError as exc:
                 self.error = self._failure(exc)
-        self.rows_written += len(rows)
 
     def finish(self, outcome: RunOutcome) -> None:
         if self._thread is not None:

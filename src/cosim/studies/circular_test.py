@@ -208,7 +208,7 @@ def run_circular_test(test: CircularTest) -> CircularTestReport:
     if test.out is None:
         exit_code = _run_and_evaluate(test, None, windows, result, traces)
         return CircularTestReport(result, None, exit_code, traces)
-    with ResultFolder(test.out) as folder:
+    with ResultFolder(test.out, command="circular-test") as folder:
         try:
             exit_code = _run_and_evaluate(test, folder.staging, windows, result, traces)
         except BaseException as exc:

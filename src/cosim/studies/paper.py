@@ -198,16 +198,41 @@ def write_figures(out: Path, plant: str = "linear") -> list[Path]:
 
 
 def paper(fmu: Path, out: Path, jobs: int | None = None, figures: bool = True) -> dict[PaperRun, dict[str, Any]]:
-    """Run everything, print the table, write ``table1.csv``, ``table1.md`` and the figures."""
+    """Run everything, print the table, write ``table1.csv``, ``table1.md``, the figures and ``summary.json``.
+
+    ``out`` is taken as every command takes its folder (:class:`cosim.results.folder.ResultFolder`): staged and
+    replaced whole. Interrupted (Ctrl-C, SIGTERM), it keeps the runs that finished, without table or figures, and
+    ``summary.json`` says ``interrupted``.
+    """
+    from cosim.results.files import write_json_atomic
+    from cosim.results.folder import ResultFolder
+
     runs = len(PLANTS) * len(CASES) * len(CONTROLLERS)
-    with Progress(runs + (len(PLANTS) if figures else 0), "paper", unit="step") as bar:
-        results = run_all(fmu, out, jobs, progress=bar)
-        bar.print(format_table(results))
-        write_table(results, out)
-        if figures:
-            for plant in PLANTS:
-                write_figures(out, plant)
-                bar.advance()
+    with ResultFolder(out, command="paper") as folder:
+        staging = folder.staging
+        state: dict[str, Any] = {"status": "running", "runs": runs, "table": "table1.csv"}
+        try:
+            with Progress(runs + (len(PLANTS) if figures else 0), "paper", unit="step") as bar:
+                results = run_all(fmu, staging, jobs, progress=bar)
+                bar.print(format_table(results))
+                write_table(results, staging)
+                if figures:
+                    for plant in PLANTS:
+                        write_figures(staging, plant)
+                        bar.advance()
+        except BaseException as exc:
+            for png in staging.glob("*.png"):  # half a set of figures is no result
+                png.unlink()
+            state.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                         error=str(exc) or type(exc).__name__, table=None)
+            if (staging / "runs").is_dir():  # the runs that finished are kept
+                write_json_atomic(staging / "summary.json", state)
+                folder.commit()
+            raise
+        failed = sorted(s.folder for s, r in results.items() if r.get("status") != "completed")
+        state.update(status="completed" if not failed else "completed with failed runs", failed=failed)
+        write_json_atomic(staging / "summary.json", state)
+        folder.commit()
     return results
 
 

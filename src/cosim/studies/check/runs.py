@@ -210,6 +210,33 @@ def _compare_golden(case: Case, result: CaseResult, columns: dict[str, np.ndarra
                 result.plots.append(f"(plot failed: {type(exc).__name__}: {exc})")
 
 
+def check_into(cases: Sequence[Case], out: str | Path, jobs: int | None = None,
+               update: bool = False) -> list[CaseResult]:
+    """Run ``cases`` (:func:`run_cases`) into the folder ``out``, taken as every command takes its folder
+    (:class:`cosim.results.folder.ResultFolder`: locked, staged, replaced whole); ``summary.json`` lists the cases.
+    Interrupted, nothing replaces the previous result."""
+    from cosim.results.files import write_json_atomic
+    from cosim.results.folder import ResultFolder
+
+    out = Path(out)
+    with ResultFolder(out, command="check") as folder:
+        results = run_cases(cases, folder.staging, jobs, update)
+        staged = folder.staging
+
+        def moved(path: str) -> str:  # where a case's file will be once the folder is in place
+            p = Path(path)
+            return str(out / p.relative_to(staged)) if p.is_relative_to(staged) else path
+
+        for result in results:
+            result.out = moved(result.out)
+            result.plots = [moved(p) for p in result.plots]
+        write_json_atomic(folder.staging / "summary.json", {
+            "status": "passed" if all(r.passed for r in results) else "failed", "cases": len(results),
+            "failed": [r.name for r in results if not r.passed]})
+        folder.commit()
+    return results
+
+
 def run_cases(cases: Sequence[Case], out_root: str | Path, jobs: int | None = None,
               update: bool = False) -> list[CaseResult]:
     """Run cases over ``jobs`` processes (default: the number of cores); results in the order of ``cases``."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 from typing import TYPE_CHECKING, Any, Callable
@@ -73,17 +74,36 @@ def run_points(jobs: list[tuple[int, dict[str, Any], "RunConfig"]], workers: int
     return sorted(rows, key=lambda r: r["index"])
 
 
-def _run_on_dask(jobs, scheduler: str, finished) -> None:
+_ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx|inproc)://)?\[?[\w.:-]+\]?:\d{1,5}$")
+
+
+def connect_scheduler(scheduler: str, timeout_s: float = 30.0) -> Any:
+    """A ``distributed.Client`` of the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``).
+
+    Raises
+    ------
+    ConfigError
+        dask.distributed is missing, the address is malformed, or no scheduler answers there.
+    """
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise ConfigError("--scheduler needs dask.distributed: pip install 'xycosim[dask]'") from None
+    if not _ADDRESS.match(scheduler.strip()):
+        raise ConfigError(f"--scheduler {scheduler!r} is not a scheduler address: give it as tcp://HOST:PORT "
+                          "(the address `dask scheduler` prints, e.g. tcp://127.0.0.1:8786)")
     try:
-        client = Client(scheduler, timeout=30)
+        return Client(scheduler.strip(), timeout=timeout_s)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}; give its address as "
-                          "tcp://HOST:PORT") from exc
+        raise ConfigError(f"no Dask scheduler answered at {scheduler} within {timeout_s:g} s ({exc}): start one "
+                          "there (`dask scheduler`, and `dask worker ADDRESS` for its workers), or check the host "
+                          "and port") from exc
+
+
+def _run_on_dask(jobs, scheduler: str, finished) -> None:
+    from distributed import as_completed as dask_completed
+
+    client = connect_scheduler(scheduler)
     try:
         from cosim.studies.sweep.shipping import run_shipped_point, ship
 
@@ -101,6 +121,7 @@ def _worker_main(connection, temp_folder: str) -> None:
     import tempfile
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's SIGTERM-as-Ctrl-C: a SIGTERM ends a worker
     os.environ["TMPDIR"] = temp_folder  # FMU extraction folders go where the sweep cleans up after us
     tempfile.tempdir = temp_folder
     while True:
@@ -195,7 +216,10 @@ class _LocalPool:
                     finished(row)
         finally:
             for worker in pool:
-                worker.stop(kill=worker.job is not None)
+                busy = worker.job is not None
+                worker.stop(kill=busy)
+                if busy:  # killed mid-point (Ctrl-C, SIGTERM, an error): its staging folder and lock go too
+                    _clean_point_folder(worker.job[2].out)
 
     def _outcome(self, worker: _Worker, ready) -> dict[str, Any] | None:
         """The row of the worker's point if it is over (done, crashed or timed out), else ``None``."""

@@ -36,7 +36,11 @@ def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: i
         raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout_s!r}")
     fmt = base.timeseries_format if keep_timeseries else "none"
     model = plant_model(base.plant) if base.plant is not None else None
-    with ResultFolder(out, in_place=True) as folder:
+    if scheduler is not None:  # a scheduler that is not there is found before the previous sweep is touched
+        from cosim.studies.sweep.pool import connect_scheduler
+
+        connect_scheduler(scheduler).close()
+    with ResultFolder(out, command="sweep", in_place=True) as folder:
         jobs = [(k, values, dataclasses.replace(apply_point(base, values, out / "runs" / f"{k:05d}", model),
                                                 timeseries_format=fmt))
                 for k, values in enumerate(points)]
@@ -67,8 +71,10 @@ def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: i
             plot_sweep(rows, names, out, context=describe_base(base, names))
         finally:
             table.close()
-            write_json_atomic(out / "summary.json", state)
-            folder.commit()  # what finished is kept, also after an error or Ctrl-C
+            if state["finished"] or state["status"] not in ("interrupted", "failed"):
+                write_json_atomic(out / "summary.json", state)
+                folder.commit()  # what finished is kept, also after an error or Ctrl-C
+            # else: nothing finished, and the folder (left uncommitted) gets the previous sweep back
     return rows
 
 
