@@ -71,6 +71,7 @@ def test_a_segfaulting_point_is_a_failed_row_and_the_sweep_goes_on(faulty_fmu, t
     rows = table(out)
     assert [r["status"] for r in rows] == ["completed", "failed", "completed", "failed", "completed"]
     assert all("killed by SIGSEGV" in rows[k]["error"] for k in (1, 3))
+    assert "Fatal Python error" not in capsys.readouterr().err  # the workers' crash dumps stay theirs
     assert rows[0]["contour_error_mean_mm"] == rows[2]["contour_error_mean_mm"] != ""
     assert list(private_tmp.iterdir()) == []  # the killed workers' extraction folders are gone
     assert json.loads((out / "summary.json").read_text())["status"] == "completed with failed points"

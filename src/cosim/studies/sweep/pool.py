@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import sys
 import time
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -116,6 +117,20 @@ def _run_on_dask(jobs, scheduler: str, finished) -> None:
         client.close()
 
 
+_WORKER_LOG = "worker-stderr.log"
+_worker_log = None  # the open log of a worker process
+
+
+def _last_words(temp_folder: str) -> str:
+    """The last line a lost worker wrote (what it said before it ended with an exit status), or ''."""
+    try:
+        with open(os.path.join(temp_folder, _WORKER_LOG), errors="replace") as fh:
+            lines = [line.strip() for line in fh.read()[-20000:].splitlines() if line.strip()]
+    except OSError:
+        return ""
+    return lines[-1][:300] if lines else ""
+
+
 def _worker_main(connection, temp_folder: str) -> None:
     """A pool worker: run the jobs it is sent, one at a time, until it is sent ``None``."""
     import tempfile
@@ -124,6 +139,14 @@ def _worker_main(connection, temp_folder: str) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's SIGTERM-as-Ctrl-C: a SIGTERM ends a worker
     os.environ["TMPDIR"] = temp_folder  # FMU extraction folders go where the sweep cleans up after us
     tempfile.tempdir = temp_folder
+    # the worker's own messages (a point's warnings, a crash dump) are its rows' business, not the sweep's output
+    global _worker_log
+    _worker_log = open(os.path.join(temp_folder, _WORKER_LOG), "a")  # noqa: SIM115 - for the life of the worker
+    os.dup2(_worker_log.fileno(), 2)
+    import faulthandler
+
+    if faulthandler.is_enabled():  # it may write to a copy of the old stderr (pytest's does): to the log instead
+        faulthandler.enable(file=_worker_log, all_threads=True)
     while True:
         try:
             job = connection.recv()
@@ -239,10 +262,13 @@ class _LocalPool:
         worker.process.join(1)
         index, values, config = worker.job
         _clean_point_folder(config.out)
+        code = worker.process.exitcode
+        said = _last_words(worker.temp_folder) if code is not None and code >= 0 else ""  # a signal says enough
         return {"index": index, **values, "status": "failed", "_lost": True,
-                "error": f"the worker process running this point {_death(worker.process.exitcode)}; a new worker "
-                         "took its place and the sweep went on (run the point alone with cosim run --isolate to "
-                         "see where it fails)", "run_wall_s": time.monotonic() - worker.started}
+                "error": f"the worker process running this point {_death(worker.process.exitcode)}"
+                         + (f" ({said})" if said else "") + "; a new worker took its place and the sweep went on "
+                         "(run the point alone with cosim run --isolate to see where it fails)",
+                "run_wall_s": time.monotonic() - worker.started}
 
 
 def _death(exitcode: int | None) -> str:
