@@ -46,14 +46,20 @@ validation:
 nav:
   - Home: index.md
   - Python API: python.md
+  - Command line: cli.md
   - Guides:
       - Controllers: controllers.md
+      - Bring your own FMU: own-fmu.md
       - The plant model: plant.md
       - Identifying a plant: identify.md
       - Run health: run-health.md
       - Circular test: circular-test.md
+      - Sweeps: sweep.md
+      - Reference cases in CI: check.md
+      - Reliability: reliability.md
       - Building FMUs: building-fmus.md
-      - Speed (the compiled loop): fast-path.md
+      - Speed and memory: fast-path.md
   - Reference:
       - Plant numbers and scenarios: reference.md
       - API reference: api.md
+      - Repository layout: layout.md

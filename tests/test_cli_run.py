@@ -114,7 +114,7 @@ def test_installed_script_runs_info_and_run(tmp_path):
     assert (tmp_path / "r" / "summary.json").is_file()
 
 
-def test_the_readme_example_controller_runs(tmp_path):
+def test_the_documented_example_controller_runs(tmp_path):
     out = tmp_path / "ex"
     code = main(["run", "--fmu", str(FMU), "--controller", str(ROOT / "examples" / "feedforward_p_controller.py"),
                  "--controller-param", "kp_V_per_m=300", "--param", "nonlinear=false", "--stop-time", "0.6",
@@ -139,13 +139,13 @@ def test_fmu_error_shows_its_own_log_and_reaches_python_logging(tmp_path, capsys
     assert summary["status"] == "failed" and summary["exit_code"] == 7
 
 
-def test_the_readme_shows_the_example_controller_file_as_it_is():
+def test_the_controllers_page_shows_the_example_controller_file_as_it_is():
     code = (ROOT / "examples" / "feedforward_p_controller.py").read_text()
     body = code[code.index("from cosim.controller import"):]
-    assert f"```python\n{body}```" in (ROOT / "README.md").read_text()
+    assert f"```python\n{body}```" in (ROOT / "docs" / "controllers.md").read_text()
 
 
-def test_the_readme_input_table_runs_open_loop_and_steps_where_it_says(tmp_path):
+def test_the_documented_input_table_runs_open_loop_and_steps_where_it_says(tmp_path):
     out = tmp_path / "open"
     assert main(["run", "--fmu", str(FMU), "--controller", "none", "--input", str(ROOT / "examples" / "inputs.csv"),
                  "--stop-time", "2", "--out", str(out), "--no-plot"]) == 0
@@ -155,4 +155,4 @@ def test_the_readme_input_table_runs_open_loop_and_steps_where_it_says(tmp_path)
     np.testing.assert_array_equal(u_x[on], 1.0)
     np.testing.assert_array_equal(u_y[on], -0.5)
     np.testing.assert_array_equal(u_x[~on], 0.0)
-    assert "0.1,0.0,0.0\n0.1,1.0,-0.5" in (ROOT / "README.md").read_text().replace("\r", "")
+    assert "0.1,0.0,0.0\n0.1,1.0,-0.5" in (ROOT / "docs" / "cli.md").read_text().replace("\r", "")

@@ -23,10 +23,10 @@ def test_every_repository_path_the_readme_links_exists() -> None:
             assert (REPO / link).exists(), f"README links {link}, which does not exist"
 
 
-def test_gitignore_covers_the_output_folders_the_readme_creates() -> None:
+def test_gitignore_covers_the_output_folders_the_documented_commands_create() -> None:
     ignored = {line.strip().strip("/") for line in (REPO / ".gitignore").read_text().splitlines()
                if line.strip() and not line.startswith("#")}
-    text = (REPO / "README.md").read_text()
+    text = "\n".join(page.read_text() for page in [REPO / "README.md", *(REPO / "docs").glob("*.md")])
     created = set(re.findall(r"--out ([\w.-]+)", text)) | set(re.findall(r"--junit ([\w.-]+)/", text))
     created |= {"results", "sweep-results"}  # the defaults of cosim run and cosim sweep
     folders = {c.split("/")[0] for c in created if "." not in c.split("/")[0] and not c.isupper()}  # DIR: a placeholder
