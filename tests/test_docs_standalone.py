@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import re
 from pathlib import Path
 
@@ -31,3 +32,19 @@ def test_gitignore_covers_the_output_folders_the_documented_commands_create() ->
     created |= {"results", "sweep-results"}  # the defaults of cosim run and cosim sweep
     folders = {c.split("/")[0] for c in created if "." not in c.split("/")[0] and not c.isupper()}  # DIR: a placeholder
     assert folders <= ignored, f"add {sorted(folders - ignored)} to .gitignore"
+
+
+def _ignored(path: str) -> bool:
+    patterns = [line.strip() for line in (REPO / ".gitignore").read_text().splitlines()
+                if line.strip() and not line.startswith(("#", "!"))]
+    return any(fnmatch.fnmatch("/" + path, p if p.startswith("/") else "*/" + p) for p in patterns)
+
+
+def test_every_repository_file_the_pages_name_exists() -> None:
+    """A path such as `src/cosim/analysis/loops.py` in the README or a docs page names a file of the checkout
+    (files that a build writes, which .gitignore lists, excepted)."""
+    tops = "|".join(re.escape(p.name) for p in REPO.iterdir() if p.is_dir() and not p.name.startswith(".git"))
+    cited = re.compile(rf"`((?:{tops})/[\w./-]*[\w-]/?)`")
+    missing = [(page.name, path) for page in [REPO / "README.md", *(REPO / "docs").glob("*.md")]
+               for path in cited.findall(page.read_text()) if not (REPO / path).exists() and not _ignored(path)]
+    assert not missing, f"pages name files that do not exist: {missing}"
