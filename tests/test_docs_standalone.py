@@ -35,15 +35,20 @@ def test_gitignore_covers_the_output_folders_the_documented_commands_create() ->
 
 
 def _ignored(path: str) -> bool:
-    patterns = [line.strip() for line in (REPO / ".gitignore").read_text().splitlines()
+    """Whether .gitignore leaves ``path`` (relative to the checkout) or a folder above it out of the repository."""
+    patterns = [line.strip().rstrip("/") for line in (REPO / ".gitignore").read_text().splitlines()
                 if line.strip() and not line.startswith(("#", "!"))]
-    return any(fnmatch.fnmatch("/" + path, p if p.startswith("/") else "*/" + p) for p in patterns)
+    parts = path.strip("/").split("/")
+    prefixes = ["/" + "/".join(parts[:n]) for n in range(1, len(parts) + 1)]
+    return any(fnmatch.fnmatch(prefix, p) if p.startswith("/") else fnmatch.fnmatch(prefix.rsplit("/", 1)[1], p)
+               for prefix in prefixes for p in patterns)
 
 
 def test_every_repository_file_the_pages_name_exists() -> None:
     """A path such as `src/cosim/analysis/loops.py` in the README or a docs page names a file of the checkout
     (files that a build writes, which .gitignore lists, excepted)."""
-    tops = "|".join(re.escape(p.name) for p in REPO.iterdir() if p.is_dir() and not p.name.startswith(".git"))
+    tops = "|".join(re.escape(p.name) for p in REPO.iterdir()
+                    if p.is_dir() and p.name != ".git" and not _ignored(p.name))
     cited = re.compile(rf"`((?:{tops})/[\w./-]*[\w-]/?)`")
     missing = [(page.name, path) for page in [REPO / "README.md", *(REPO / "docs").glob("*.md")]
                for path in cited.findall(page.read_text()) if not (REPO / path).exists() and not _ignored(path)]
