@@ -232,3 +232,18 @@ def test_a_sigterm_to_a_sweep_ends_it_interrupted_and_its_workers_with_it(tmp_pa
     gone, alive = psutil.wait_procs(workers, timeout=10)
     assert not alive
     assert leftovers(tmp_path) == []  # the lock is gone: a next sweep may start
+
+
+def test_the_ci_script_then_the_readme_main_command_in_one_folder(tmp_path, monkeypatch):
+    """What `.ci/run` writes after the tests (`cosim check ci/ --junit results/check-junit.xml`), then the README's
+    main command as written, then both again: every one succeeds."""
+    (tmp_path / "ci").symlink_to(REPO / "ci")  # the checkout's files, as a clone has them
+    (tmp_path / "fmus").symlink_to(REPO / "fmus")
+    monkeypatch.chdir(tmp_path)
+    ci_step = (REPO / ".ci" / "run").read_text().strip().splitlines()[-1].split()
+    assert ci_step[:2] == ["cosim", "check"]
+    for _ in range(2):
+        assert main(ci_step[1:]) == 0
+        assert main(["run", "--fmu", "fmus/xytable.fmu", "--no-plot"]) == 0
+    assert (tmp_path / "results" / "check-junit.xml").is_file()
+    assert json.loads((tmp_path / "results" / "run" / "summary.json").read_text())["status"] == "completed"
