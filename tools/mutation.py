@@ -38,15 +38,16 @@ TARGETS: dict[str, list[str]] = {
     "plants/mapped.py": ["tests/test_plant_file.py", "tests/test_plant_runs.py", "tests/test_plant_inputs_honest.py"],
     "identification/estimators.py": ["tests/test_identify_estimators.py", "tests/test_identify_gates.py",
                                      "tests/test_identify.py"],
-    "metrics/circular.py": ["tests/test_circular_metrics.py"],
-    "metrics/statistics.py": ["tests/test_metrics_errors.py", "tests/test_summary_tool_point.py"],
+    "metrics/circular.py": ["tests/test_circular_hand_traces.py", "tests/test_circular_metrics.py"],
+    "metrics/statistics.py": ["tests/test_statistics_streaming.py", "tests/test_metrics_errors.py",
+                              "tests/test_summary_tool_point.py"],
     "master/algorithm.py": ["tests/test_master_loop.py", "tests/test_fast_loop.py"],
-    "control/qfilter.py": ["tests/test_qfilter.py"],
+    "control/qfilter.py": ["tests/test_qfilter_closed_form.py", "tests/test_qfilter.py"],
     "controllers/presets.py": ["tests/test_controllers_presets.py", "tests/test_controllers_dual.py",
                                "tests/test_controllers_circle.py"],
     "controllers/_blocks.py": ["tests/test_controllers_presets.py", "tests/test_controllers_dual.py",
                                "tests/test_controllers_circle.py"],
-    "native/fast_loop.c": ["tests/test_fast_loop.py"],
+    "native/fast_loop.c": ["tests/test_saturation.py", "tests/test_fast_loop.py"],
     "native/csv_format.c": ["tests/test_csv_format.py"],
     "fmus/xytable/model.c": ["tests/test_fmu_accuracy.py"],
 }
@@ -235,8 +236,12 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool) -> Outco
 
 def _c_verdict(root: Path, module: str, tests: list[str]) -> str:
     repo = root / "repo"
-    env = {**os.environ, "XDG_CACHE_HOME": str(root / "cache"), "PYTHONPATH": str(repo / "src"),
-           "COSIM_REQUIRE_NATIVE": "1"}
+    env = {**os.environ, "XDG_CACHE_HOME": str(root / "cache"), "PYTHONPATH": str(repo / "src")}
+    if module.startswith("native/"):  # a mutant the compiler refuses is caught (cosim would fall back to Python)
+        built = subprocess.run([sys.executable, "-c", "from cosim import native; import sys; "
+                                "sys.exit(native.library() is None)"], cwd=repo, env=env, capture_output=True)
+        if built.returncode != 0:
+            return "killed"
     if module.startswith("fmus/"):
         model = repo / Path(module).parent
         built = subprocess.run([sys.executable, "-m", "cosim.cli", "build-fmu", str(model), "--out",

@@ -136,8 +136,6 @@ class ErrorStatistics:
         self._acc = {name: _Accumulator() for name in SIGNALS}
         self._samples_seen = 0
         self._worst: tuple[float, float, float] | None = None  # (t, x, y) of max contour error
-        self._t_first: float | None = None
-        self._t_last: float | None = None
 
     @classmethod
     def for_trajectory(cls, trajectory) -> "ErrorStatistics":
@@ -182,9 +180,6 @@ class ErrorStatistics:
         if after != before:
             k = after - first_index
             self._worst = (float(t[k]), float(xa[k]), float(ya[k]))
-        if self._t_first is None:
-            self._t_first = float(t[0])
-        self._t_last = float(t[-1])
 
     def summary(self) -> dict:
         """The statistics, keyed for ``summary.json``.
