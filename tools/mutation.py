@@ -36,7 +36,7 @@ EQUIVALENT = REPO / "tools" / "mutation_equivalent.txt"
 TARGETS: dict[str, list[str]] = {
     "plants/units.py": ["tests/test_units_closed_form.py", "tests/test_plant_units.py", "tests/test_plant_file.py"],
     "plants/mapped.py": ["tests/test_plant_file.py", "tests/test_plant_runs.py", "tests/test_plant_inputs_honest.py"],
-    "identification/estimators.py": ["tests/test_identify_estimators.py", "tests/test_identify_gates.py",
+    "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_identify_gates.py",
                                      "tests/test_identify.py"],
     "metrics/circular.py": ["tests/test_circular_hand_traces.py", "tests/test_circular_metrics.py"],
     "metrics/statistics.py": ["tests/test_statistics_streaming.py", "tests/test_metrics_errors.py",
