@@ -63,3 +63,4 @@ nav:
       - Plant numbers and scenarios: reference.md
       - API reference: api.md
       - Repository layout: layout.md
+      - "Contributing: mutation testing": contributing.md

@@ -10,7 +10,7 @@ Examples::
 
     python tools/mutation.py plants/units.py                  # one module and its tests (TARGETS)
     python tools/mutation.py --all                           # every module of TARGETS
-    python tools/mutation.py native/fast_loop.c --limit 30    # C: the first 30 mutants
+    python tools/mutation.py native/fast_loop.c --sample 40   # C: 40 mutants spread over the file
 
 See docs/contributing.md for the modules, their tests and the latest rates.
 """
@@ -205,12 +205,14 @@ def c_mutants(text: str) -> list[tuple[int, str, str]]:
     return mutants
 
 
-def run_c(module: str, tests: list[str], limit: int | None, keep: bool) -> Outcome:
+def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: int | None = None) -> Outcome:
     """Each mutant of a C source: copy, rebuild (the native library is compiled on first use; the FMU by
     ``cosim build-fmu``), run the tests; a failing test or build kills it."""
     source = _source(module)
     text = source.read_text()
-    mutants = c_mutants(text)[:limit] if limit else c_mutants(text)
+    mutants = list(enumerate(c_mutants(text)))[:limit] if limit else list(enumerate(c_mutants(text)))
+    if sample and sample < len(mutants):  # evenly spread over the file, the same ones every time
+        mutants = [mutants[round(k * (len(mutants) - 1) / max(sample - 1, 1))] for k in range(sample)]
     outcome = Outcome(module)
     started = time.perf_counter()
     root = Path(tempfile.mkdtemp(prefix="cosim-mutation-c-"))
@@ -218,7 +220,7 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool) -> Outco
         shutil.copytree(REPO, root / "repo", ignore=shutil.ignore_patterns(".git", "__pycache__", "results", "site",
                                                                              "mutants"))
         copy = root / "repo" / source.relative_to(REPO)
-        for k, (line_no, mutated, what) in enumerate(mutants):
+        for k, (line_no, mutated, what) in mutants:  # k: the mutant's number in the whole file
             name = f"{module}:{line_no}:{what}:{k}"
             copy.write_text(mutated)
             outcome.status[name] = _c_verdict(root, module, tests)
@@ -289,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-children", type=int, default=max(1, (os.cpu_count() or 2)),
                         help="parallel mutants (Python modules; default: the cores)")
     parser.add_argument("--limit", type=int, help="C: only the first N mutants")
+    parser.add_argument("--sample", type=int, help="C: N mutants spread evenly over the file")
     parser.add_argument("--keep", action="store_true", help="keep the scratch copy (to look at a survivor)")
     parser.add_argument("--json", type=Path, help="also write the outcomes as JSON")
     args = parser.parse_args(argv)
@@ -304,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"none of the tests of {module} exists")
         print(f"{module}: mutating against {', '.join(tests)}", flush=True)
         if module.endswith(".c"):
-            outcomes.append(run_c(module, tests, args.limit, args.keep))
+            outcomes.append(run_c(module, tests, args.limit, args.keep, args.sample))
         else:
             outcomes.append(run_python(module, tests, args.max_children, args.keep))
         print(report(outcomes[-1:]), flush=True)
