@@ -49,6 +49,7 @@ nav:
   - Guides:
       - Controllers: controllers.md
       - The plant model: plant.md
+      - Vendor systems: vendor.md
       - Identifying a plant: identify.md
       - Run health: run-health.md
       - Circular test: circular-test.md

@@ -134,17 +134,27 @@ def test_terminate_simulation_stops_the_run_keeping_the_rows(stage3, tmp_path, c
     assert rows["x"][0] * 1e3 > 19.5  # the dwell at the start point is beyond the limit: the first step ends it
 
 
-def test_a_pythonfmu3_fmu_that_needs_its_tool_is_described_and_names_no_external_tool(stage3, tmp_path, capsys):
-    fmu = build_model3("stage3.py", tmp_path, needsExecutionTool=True)
+def test_a_pythonfmu3_fmu_that_needs_its_tool_runs_with_a_warning(stage3, tmp_path, capsys, caplog):
+    tool = tmp_path / "tool"
+    fmu = build_model3("stage3.py", tool, needsExecutionTool=True)  # pythonfmu3's default export
+    (tool / "stage3.toml").write_text((stage3 / "stage3.toml").read_text())
     assert main(["info", "--fmu", str(fmu)]) == 0
     text = capsys.readouterr().out
-    assert "cosim cannot run this FMU here" in text and "--no-external-tool" in text
-    assert "drive_torque_x" in text and "g.cm2" in text  # still described
-    assert main(["plant", "--fmu", str(fmu), "--template", "--out", str(tmp_path / "t.toml")]) == 0
-    assert "--no-external-tool" in capsys.readouterr().err
-    template = (tmp_path / "t.toml").read_text()
-    assert "# cosim cannot run this FMU here" in template and "drive_torque_x" in template
-    assert main(["run", "--fmu", str(fmu), "--out", str(tmp_path / "never")]) == 3
-    assert "--no-external-tool" in capsys.readouterr().err
+    assert "cosim cannot run this FMU here" not in text and "warning        it says needsExecutionTool=true" in text
+    runs = {}
+    for name, folder in (("tool", tool), ("standalone", stage3)):
+        out = tmp_path / f"run_{name}"
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="cosim.fmu"):
+            assert main(["run", "--plant", str(folder / "stage3.toml"), "--controller", "2dof", "--no-plot",
+                         "--out", str(out)]) == 0
+        runs[name] = (caplog.text, series(out))
+    assert "needsExecutionTool=true" in runs["tool"][0] and "needsExecutionTool" not in runs["standalone"][0]
+    for column, values in runs["standalone"][1].items():
+        assert np.array_equal(runs["tool"][1][column], values), column  # the flag changes nothing else
     with FmuArchive(fmu, runnable=False) as archive:
-        assert archive.run_problems and archive.fmi_major == 3
+        assert not archive.run_problems and archive.run_warnings
+        assert "--no-external-tool" in archive.instantiation_hint()
+    with FmuArchive(stage3 / "XYStage3.fmu", runnable=False) as archive:
+        assert not archive.run_warnings and archive.instantiation_hint() == ""
+

@@ -193,8 +193,6 @@ def test_extraction_folder_is_removed(tmp_path):
 @pytest.mark.parametrize("interfaces, files, stops, ask", [
     (ME, {"binaries/linux64/m.so": b""}, "only a Model-Exchange interface", "Co-Simulation FMU"),
     (CS, {"binaries/win64/m.dll": b""}, "no binary for this platform", "ask its vendor for a build"),
-    (CS.replace("/>", ' needsExecutionTool="true"/>'), {"binaries/linux64/m.so": b""}, "needsExecutionTool=true",
-     "standalone Co-Simulation export"),
 ])
 def test_info_and_template_describe_an_fmu_that_cannot_run(tmp_path, capsys, interfaces, files, stops, ask):
     p = make_fmu(tmp_path / "x.fmu", interfaces=interfaces, files=files)
@@ -208,3 +206,15 @@ def test_info_and_template_describe_an_fmu_that_cannot_run(tmp_path, capsys, int
     assert "# cosim cannot run this FMU here" in template and "#   p = 1" in template
     assert main(["run", "--fmu", str(p), "--out", str(tmp_path / "never")]) == FmuFileError.exit_code
     assert stops in capsys.readouterr().err
+
+
+def test_an_fmu_that_says_it_needs_its_tool_is_tried_with_a_warning(tmp_path, caplog, capsys):
+    p = make_fmu(tmp_path / "x.fmu", interfaces=CS.replace("/>", ' needsExecutionTool="true"/>'),
+                 files={"binaries/linux64/m.so": b""})
+    with caplog.at_level("WARNING", logger="cosim.fmu"):
+        archive = FmuArchive(p)
+    assert not archive.run_problems and "needsExecutionTool=true" in caplog.text
+    assert "start (or license) its modelling tool" in archive.instantiation_hint()
+    assert main(["info", "--fmu", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "cannot run this FMU" not in out and "warning        it says needsExecutionTool=true" in out

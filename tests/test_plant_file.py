@@ -142,11 +142,6 @@ def test_unknown_keys_and_signals_are_named_with_suggestions(vendor, tmp_path):
 
 
 def test_fmus_that_cannot_run_are_refused_before_the_run(vendor, tmp_path):
-    # pythonfmu's default export needs its tool
-    build_model("linear_axis.py", vendor / "tool", needsExecutionTool=True)
-    path = variant(vendor, tmp_path, "linear_axes.toml", 'file = "LinearAxis.fmu"', 'file = "tool/LinearAxis.fmu"')
-    with pytest.raises(FmuFileError, match=r"\[fmu.x_axis\] file.*needsExecutionTool"):
-        load_plant_file(path)
     # one instance per process, but the plant file asks for two
     build_model("linear_axis.py", vendor / "once", canBeInstantiatedOnlyOncePerProcess=True)
     path = variant(vendor, tmp_path, "linear_axes.toml", 'file = "LinearAxis.fmu"', 'file = "once/LinearAxis.fmu"',
@@ -301,3 +296,11 @@ def test_template_ranks_loads_and_commands_by_name_and_lists_inputs_without_unit
     assert re.search(r"^u_x = .*inputs: drive_force, load_force", linear, re.M)
     table = template_text(vendor / "TorqueTableXY.fmu")
     assert re.search(r"^# d_x = .*inputs in N.m or N: tau_x, tau_y; without a unit: load_x, load_y", table, re.M)
+
+
+def test_a_pythonfmu_export_that_needs_its_tool_loads_with_a_warning(vendor, tmp_path, caplog):
+    build_model("linear_axis.py", vendor / "tool", needsExecutionTool=True)  # pythonfmu's default export
+    path = variant(vendor, tmp_path, "linear_axes.toml", 'file = "LinearAxis.fmu"', 'file = "tool/LinearAxis.fmu"')
+    with caplog.at_level("WARNING", logger="cosim.fmu"):
+        load_plant_file(path)
+    assert "LinearAxis.fmu: it says needsExecutionTool=true" in caplog.text

@@ -77,6 +77,10 @@ class FmuArchive:
         self.run_problems = self._run_problems()
         if runnable and self.run_problems:
             raise FmuFileError(f"{self.path}: " + " ".join(self.run_problems))
+        self.run_warnings = self._run_warnings()
+        if runnable:
+            for warning in self.run_warnings:
+                log.warning("%s: %s", self.path.name, warning)
 
     # -- checks ----------------------------------------------------------------------------------
     def _check_file(self) -> None:
@@ -184,14 +188,6 @@ class FmuArchive:
                     f"export) a {version} Co-Simulation FMU (in most tools a checkbox 'Co-Simulation' next to "
                     "'Model Exchange')."]
         problems = []
-        if cs.needsExecutionTool:
-            hint = ("It was built with pythonfmu: rebuild it with `--no-external-tool` (e.g. `pythonfmu build -f "
-                    "MODEL.py --no-external-tool`, or `pythonfmu3 build ...` for FMI 3.0), which packs the "
-                    "Python model into the FMU." if self._is_pythonfmu() else
-                    "Ask the vendor for a standalone Co-Simulation export (needsExecutionTool=false) that runs "
-                    "without the modelling tool.")
-            problems.append("it needs its modelling tool to run (needsExecutionTool=true), which cosim cannot "
-                            f"start. {hint}")
         library = f"binaries/{_platform(self.fmi_major)}/{cs.modelIdentifier}{_library_suffix()}"
         if library not in self._names:
             platforms = sorted({n.split("/")[1] for n in self._names if n.startswith("binaries/") and n.count("/") >= 2})
@@ -209,6 +205,26 @@ class FmuArchive:
                             "input clocks nor handle the events of output clocks. Ask for an export without clocks "
                             "(sample times folded into the communication step).")
         return problems
+
+    def _run_warnings(self) -> list[str]:
+        """What may stop a run of this FMU but need not: cosim tries it all the same."""
+        interface = self._interface()
+        if interface is None or not interface.needsExecutionTool:
+            return []
+        return ["it says needsExecutionTool=true (it may need its modelling tool, or for a pythonfmu build a "
+                "Python with pythonfmu, at run time); cosim runs it all the same."]
+
+    def instantiation_hint(self) -> str:
+        """What to try when the FMU refused to instantiate, from what it declares; empty if nothing."""
+        interface = self._interface()
+        if interface is None or not interface.needsExecutionTool:
+            return ""
+        if self._is_pythonfmu():
+            return (" It says needsExecutionTool=true: a pythonfmu or pythonfmu3 build needs, at run time, a Python "
+                    "with the pythonfmu package it was built with; install that, or rebuild the FMU with "
+                    "`--no-external-tool` (e.g. `pythonfmu build -f MODEL.py --no-external-tool`).")
+        return (" It says needsExecutionTool=true: start (or license) its modelling tool first, or ask the vendor "
+                "for a standalone export (needsExecutionTool=false).")
 
     def _is_pythonfmu(self) -> bool:
         return (self.model_description.generationTool or "").lower().startswith("pythonfmu")
@@ -309,7 +325,8 @@ class FmuArchive:
             lines.append("")
             lines.append("cosim cannot run this FMU here:")
             lines += [f"  - {p}" for p in self.run_problems]
-        elif self.fmi_major == 3:
+        lines += [f"warning        {w}" for w in self.run_warnings]
+        if not self.run_problems and self.fmi_major == 3:
             lines.append("run as         FMI 3.0 Co-Simulation in Step Mode (eventModeUsed=false, "
                          "earlyReturnAllowed=false)")
         lines.append("")

@@ -68,7 +68,7 @@ class Fmi2Instance(FmiInstance):
                                                   ctypes.byref(callbacks), 0, int(self.messages.debug))
         if not component:
             raise FmuFailure(f"{self.archive.path.name} refused to instantiate (fmi2Instantiate returned NULL)."
-                             + self.messages.text())
+                             + self.messages.text() + self.archive.instantiation_hint())
         self.component = component
 
     def reset(self) -> None:

@@ -114,7 +114,7 @@ class Fmi3Instance(FmiInstance):
             ctypes.c_void_p(key), ctypes.cast(fmi3_logger(), ctypes.c_void_p), None)
         if not component:
             raise FmuFailure(f"{self.archive.path.name} refused to instantiate (fmi3InstantiateCoSimulation "
-                             "returned NULL)." + self.messages.text())
+                             "returned NULL)." + self.messages.text() + self.archive.instantiation_hint())
         self.component = component
 
     def reset(self) -> None:
