@@ -102,6 +102,10 @@ class PlantDescription:
         ``"fmu.variable"`` -> the signals and connection sources summed into it, for every FMU input
         fed by more than one (the first term carries the unit's offset; see
         :class:`cosim.plants.plantfile.routes.Feeds`).
+    order_given : bool
+        ``fmus`` is in ``[plant] order``; else in :func:`cosim.plants.order.stepping_order` along the connections.
+    late_connections : list of str
+        ``"a.y -> b.u"`` for every connection the order delivers one communication step late.
     mechanics_groups : list
         The ``[mechanics]`` groups and the parameter values they apply with
         (:func:`cosim.plants.plantfile.nominal.read_mechanics`); ``nominal.mechanics`` holds those
@@ -119,6 +123,8 @@ class PlantDescription:
     model_parameters: dict[str, Route]
     connections: list[Connection]
     input_sums: dict[str, list[str]] = dataclasses.field(default_factory=dict)
+    order_given: bool = False
+    late_connections: list[str] = dataclasses.field(default_factory=list)
     mechanics_groups: list = dataclasses.field(default_factory=list)
     _archives: list[FmuArchive] = dataclasses.field(default_factory=list, repr=False)
 
@@ -275,16 +281,20 @@ class PlantDescription:
         """
         from cosim.plants.mapped import MappedPlant, RenamedSlave
 
-        options: dict[str, Any] = {}
-        if isolate:
-            import functools
+        import functools
 
+        from cosim.fmi import FmuSlave
+        from cosim.plants.ssp.system import SspSystem, make_instance
+
+        factory: Any = FmuSlave
+        if isolate:
             from cosim.fmi.isolation import IsolatedPlant
 
-            options["slave_factory"] = functools.partial(IsolatedPlant, timeout_s=timeout_s)
+            factory = functools.partial(IsolatedPlant, timeout_s=timeout_s)
+        options: dict[str, Any] = {"slave_factory": functools.partial(make_instance, factory)}
         routes = [*self.inputs.values(), *self.outputs.values()]
         if (not isolate and len(self.fmus) == 1 and not self.connections and not self.input_sums
-                and RenamedSlave.is_identity(routes)):
+                and RenamedSlave.is_identity(routes) and not isinstance(self.fmus[0].archive, SspSystem)):
             return RenamedSlave(self.fmus[0], self.inputs, self.outputs, self.input_names, self.output_names,
                                 self.describe())
         return MappedPlant(self.fmus, self.inputs, self.outputs, self.connections, input_names=self.input_names,
@@ -307,7 +317,8 @@ class PlantDescription:
             return {"fmu": r.fmu, "variable": r.variable, "gain": r.affine.gain, "offset": r.affine.offset}
 
         return {"plant_file": str(self.path), "name": self.name, "nominal_kind": self.nominal_kind,
-                "order": [u.name for u in self.fmus],
+                "order": [u.name for u in self.fmus], "order_given": self.order_given,
+                "late_connections": list(self.late_connections),
                 "fmus": [{"name": u.name, **u.archive.describe(), "parameters": dict(u.parameters)} for u in self.fmus],
                 "signals": {k: route(r) for k, r in {**self.inputs, **self.outputs, **self.starts}.items()},
                 "model_parameters": {k: route(r) for k, r in self.model_parameters.items()},
@@ -328,7 +339,9 @@ class PlantDescription:
         """A human-readable table of every conversion (``cosim plant --check``)."""
         lines = [f"plant file     {self.path}", f"nominal model  {self.nominal_kind}: " + ", ".join(
                  f"{k}={v:.6g}" for k, v in self.nominal_values().items()),
-                 "FMUs (stepping order): " + ", ".join(f"{u.name} = {u.archive.path.name}" for u in self.fmus), ""]
+                 "FMUs (stepping order" + (", [plant] order" if self.order_given else ", along the connections")
+                 + "): " + ", ".join(f"{u.name} = {u.archive.path.name}" for u in self.fmus),
+                 *self._order_lines(), ""]
         lines.append(f"{'signal':<16} {'direction':<10} {'FMU variable':<30} conversion")
         for group, direction, arrow in ((self.inputs, "in", "fmu = {g:.9g} * {s} + {o:.9g}"),
                                         (self.starts, "start", "fmu = {g:.9g} * {s} + {o:.9g}"),
@@ -349,6 +362,19 @@ class PlantDescription:
             lines.append(f"mechanics {axis}    " + (", ".join(f"{k}={v:.6g}" for k, v in known.items()) if known else
                          "none stated (the controllers leave every compensation that needs it off)"))
         return "\n".join(lines)
+
+    def _order_lines(self) -> list[str]:
+        """Which connections are one step late, here and inside each SSP system's stepping order."""
+        lines = []
+        if self.connections:
+            lines.append("one step late:  " + (", ".join(self.late_connections) or "none (no feedback loop)"))
+        for unit in self.fmus:
+            order = getattr(unit.archive, "order", None)
+            if order is not None:
+                late = ", ".join(unit.archive.late) or "none"
+                lines.append(f"system {unit.name} ({unit.archive.system.path}): components in stepping order "
+                             f"{', '.join(order)}; one step late: {late}")
+        return lines
 
     def _sum_lines(self) -> list[str]:
         """``fmu.variable = a * u_x + b * d_x + c`` for every input fed by several terms."""

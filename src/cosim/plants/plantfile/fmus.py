@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import ConfigError, FmuFileError
+from cosim.errors import ConfigError, FmuFileError, VariableError
 from cosim.fmi import FmuArchive
 from cosim.plants.plantfile.description import FmuUnit
 from cosim.plants.plantfile.source import PlantSource, finite_number
@@ -20,7 +20,8 @@ _FMU_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 
 def read_fmus(source: PlantSource, table: dict[str, Any], order: Any,
               archives: dict[Path, FmuArchive]) -> list[FmuUnit]:
-    """The FMU instances of ``[fmu.*]`` in stepping order (``[plant] order``, else the tables' order).
+    """The FMU instances of ``[fmu.*]``: in ``[plant] order`` if given, else in the tables' order (which the
+    loader then sorts along the connections, :func:`cosim.plants.order.stepping_order`).
 
     ``archives`` collects the opened FMU files by path (one per file, shared by its instances);
     the caller closes them.
@@ -35,16 +36,22 @@ def read_fmus(source: PlantSource, table: dict[str, Any], order: Any,
                               f"with a letter; got {name!r}")
         if not isinstance(spec, dict):
             raise ConfigError(f"{where('fmu', name)}: must be a table with file = \"...\"")
-        source.check_keys(spec, ("fmu", name), {"file", "parameters"})
-        if "file" not in spec or not isinstance(spec["file"], str):
+        source.check_keys(spec, ("fmu", name), {"file", "parameters", "ssp", "system"})
+        if "ssp" in spec:
+            archive = _system(source, name, spec, archives)
+        elif "file" not in spec or not isinstance(spec["file"], str):
             raise ConfigError(f"{where('fmu', name)}: needs file = \"path/to/model.fmu\" (relative to the "
-                              "plant file)")
-        archive = _archive(source, spec["file"], ("fmu", name, "file"), archives)
+                              "plant file), or ssp = \"path/to/system.ssp\"")
+        else:
+            if "system" in spec:
+                raise ConfigError(f"{where('fmu', name, 'system')}: system = ... selects a system of an SSP; "
+                                  "it needs ssp = \"FILE.ssp\" in place of file")
+            archive = _archive(source, spec["file"], ("fmu", name, "file"), archives)
         parameters = _parameters(source, name, archive, source.table(spec, "parameters", ("fmu", name)))
         units.append(FmuUnit(name, archive, parameters))
     _check_single_instances(source, units)
     if order is None:
-        return units
+        return units  # the loader orders them along their connections
     names = [u.name for u in units]
     if not (isinstance(order, list) and sorted(map(str, order)) == sorted(names)):
         raise ConfigError(f"{where('plant', 'order')}: must list every FMU once ({', '.join(names)}), "
@@ -66,6 +73,25 @@ def _archive(source: PlantSource, file: str, path: tuple[str, ...], archives: di
         except FmuFileError as exc:
             raise FmuFileError(f"{source.where(*path)} = {file!r}: {exc}") from exc
     return archives[resolved]
+
+
+def _system(source: PlantSource, name: str, spec: dict[str, Any], archives: dict[Path, Any]):
+    """The SSP system of ``[fmu.NAME] ssp = ...`` (one opened copy per instance: its components are its own)."""
+    from cosim.plants.ssp.system import SspSystem
+
+    if "file" in spec:
+        raise ConfigError(f"{source.where('fmu', name)}: give file = ... (an FMU) or ssp = ... (an SSP system), "
+                          "not both")
+    for key in ("ssp", "system"):
+        if key in spec and not isinstance(spec[key], str):
+            raise ConfigError(f"{source.where('fmu', name, key)}: must be a string, got {spec[key]!r}")
+    resolved = fmu_file(source, spec["ssp"])
+    try:
+        system = SspSystem(resolved, spec.get("system"))
+    except (ConfigError, FmuFileError, VariableError) as exc:
+        raise type(exc)(f"{source.where('fmu', name, 'ssp')} = {spec['ssp']!r}: {exc}") from exc
+    archives[Path(f"{resolved}#{name}")] = system
+    return system
 
 
 def _check_single_instances(source: PlantSource, units: list[FmuUnit]) -> None:

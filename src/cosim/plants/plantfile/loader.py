@@ -11,6 +11,7 @@ from cosim.plants.plantfile.fmus import read_fmus
 from cosim.plants.plantfile.nominal import read_mechanics, read_nominal
 from cosim.plants.plantfile.routes import Feeds, read_model_parameters, read_signals
 from cosim.plants.plantfile.source import PlantSource
+from cosim.plants.order import Link, direct_outputs, late_links, stepping_order
 
 TOP_LEVEL_TABLES = ("plant", "fmu", "nominal", "mechanics", "signals", "model_parameters", "connections")
 
@@ -50,8 +51,23 @@ def _read(source: PlantSource, archives: dict[Path, FmuArchive]) -> PlantDescrip
     inputs, outputs, starts = read_signals(source, units, feeds, source.table(data, "signals"), kind)
     model = read_model_parameters(source, units, feeds, source.table(data, "model_parameters"), kind)
     connections = read_connections(source, units, feeds, data.get("connections", []))
+    links = connection_links(units, connections)
+    if plant.get("order") is None:
+        fed = [route.fmu for route in inputs.values()]
+        order = stepping_order([u.name for u in fmus], links, fed)
+        fmus = [units[name] for name in order]
+    late = [link.label for link in late_links([u.name for u in fmus], links)]
     return PlantDescription(path=source.path, name=str(plant.get("name", source.path.stem)), nominal_kind=kind,
                             nominal=nominal, fmus=fmus, inputs=inputs, outputs=outputs, starts=starts,
                             model_parameters=model, connections=connections,
+                            order_given=plant.get("order") is not None, late_connections=late,
                             input_sums=feeds.sums(), mechanics_groups=mechanics,
                             _archives=list(archives.values())).with_file_mechanics()
+
+
+def connection_links(units, connections) -> list[Link]:
+    """The ``[[connections]]`` as links between instances, each ``direct`` unless the source FMU's
+    ModelStructure says its output depends on none of its inputs."""
+    direct = {name: direct_outputs(unit.archive) for name, unit in units.items()}
+    return [Link(c.source_fmu, c.target_fmu, direct[c.source_fmu] is None or c.source_variable in direct[c.source_fmu],
+                 f"{c.source_fmu}.{c.source_variable} -> {c.target_fmu}.{c.target_variable}") for c in connections]
