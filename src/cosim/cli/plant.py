@@ -19,6 +19,8 @@ def register_cli(subparsers) -> None:
                               description="Plant description files map a vendor FMU's variables and units onto "
                                           "the controller's signals (cosim run --plant PLANT.toml).")
     p.add_argument("--fmu", type=Path, help="the FMU to describe (with --template)")
+    p.add_argument("--ssp", type=Path, help="an SSP system (.ssp or .ssd) to describe instead of --fmu (with --template)")
+    p.add_argument("--system", metavar="PATH", help="with --ssp: the sub-system to describe (default the root)")
     p.add_argument("--template", action="store_true", help="print a starting plant file for --fmu")
     p.add_argument("--out", type=Path, help="write the template to this file instead of printing it")
     p.add_argument("--check", type=Path, metavar="PLANT.toml", help="validate a plant file and print its mapping")
@@ -31,16 +33,28 @@ def _cmd_plant(args: argparse.Namespace) -> int:
             print(plant.mapping_text())
         print("plant file OK")
         return 0
+    if args.system is not None and args.ssp is None:
+        raise ConfigError("--system selects a system of an SSP: give --ssp FILE.ssp")
+    if args.template and args.ssp is not None:
+        if args.fmu is not None:
+            raise ConfigError("give --fmu or --ssp, not both")
+        return _write_template(args, args.ssp, lambda entry: template_text(None, entry, ssp=args.ssp,
+                                                                            system=args.system))
     if not args.template or args.fmu is None:
-        raise ConfigError("use `cosim plant --fmu FMU --template [--out PLANT.toml]` or `cosim plant --check PLANT.toml`")
+        raise ConfigError("use `cosim plant --fmu FMU --template [--out PLANT.toml]`, `cosim plant --ssp SYSTEM.ssp "
+                          "--template`, or `cosim plant --check PLANT.toml`")
     _warn_if_not_runnable(args.fmu)
+    return _write_template(args, args.fmu, lambda entry: template_text(args.fmu, entry))
+
+
+def _write_template(args: argparse.Namespace, source: Path, text_for) -> int:
     if args.out is not None:
-        entry = os.path.relpath(Path(args.fmu).resolve(), Path(args.out).resolve().parent)
-        text = template_text(args.fmu, Path(entry).as_posix())
+        entry = os.path.relpath(Path(source).resolve(), Path(args.out).resolve().parent)
+        text = text_for(Path(entry).as_posix())
         Path(args.out).write_text(text, encoding="utf-8")
         print(f"wrote {args.out}")
     else:
-        sys.stdout.write(template_text(args.fmu, Path(args.fmu).resolve().as_posix()))
+        sys.stdout.write(text_for(Path(source).resolve().as_posix()))
     return 0
 
 
