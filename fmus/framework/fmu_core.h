@@ -64,6 +64,12 @@ fmi2Status fmu_serialize(FmuInstance *inst, const char *function, const void *st
 fmi2Status fmu_deserialize(FmuInstance *inst, const char *function, const unsigned char *buffer, size_t size,
                            void **state);
 
+#ifdef FMU_MODEL_EXCHANGE
+/* fmi2GetReal of a build with Model Exchange: the model's variables, then the states (value references
+ * MODEL_N_VARIABLES + i) and their derivatives (MODEL_N_VARIABLES + MODEL_N_STATES + i). */
+fmi2Status fmu_me_get_real(FmuInstance *inst, const unsigned vr[], size_t nvr, double value[]);
+#endif
+
 /* Logs "<function> is not supported (<why>)" and returns fmi2Error. */
 fmi2Status fmu_unsupported(FmuInstance *inst, const char *function, const char *why);
 

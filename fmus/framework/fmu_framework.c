@@ -55,17 +55,29 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         fmu_log_error(&probe, "fmi2Instantiate: the instance name must be a non-empty string");
         return NULL;
     }
+#ifdef FMU_MODEL_EXCHANGE
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        fmu_log_error(&probe, "fmi2Instantiate: fmuType = %d, but this FMU supports Model Exchange (%d) and "
+                      "Co-Simulation (%d)", (int)fmuType, (int)fmi2ModelExchange, (int)fmi2CoSimulation);
+        return NULL;
+    }
+#else
     if (fmuType != fmi2CoSimulation) {
         fmu_log_error(&probe, "fmi2Instantiate: fmuType = %d, but this FMU supports only Co-Simulation (%d)",
                       (int)fmuType, (int)fmi2CoSimulation);
         return NULL;
     }
+#endif
     if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
         fmu_log_error(&probe, "fmi2Instantiate: GUID \"%s\" does not match the FMU's GUID \"%s\"",
                       fmuGUID ? fmuGUID : "(null)", MODEL_GUID);
         return NULL;
     }
-    return fmu_new_instance(&probe, instanceName, "fmi2Instantiate");
+    {
+        FmuInstance *inst = fmu_new_instance(&probe, instanceName, "fmi2Instantiate");
+        if (inst != NULL) inst->model_exchange = fmuType == fmi2ModelExchange;
+        return inst;
+    }
 }
 
 void fmi2FreeInstance(fmi2Component c) { fmu_free_instance((FmuInstance *)c); }
@@ -106,7 +118,11 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     INSTANCE_OR_ERROR(c);
+#ifdef FMU_MODEL_EXCHANGE
+    return fmu_me_get_real(inst, vr, nvr, value);
+#else
     return fmu_get_values(inst, "fmi2GetReal", vr, nvr, FMU_REAL, FMU_C_DOUBLE, value);
+#endif
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {

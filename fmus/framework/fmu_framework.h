@@ -88,6 +88,8 @@ struct FmuInstance {
     FmuEmit emit;                    /* set by the FMI version's entry points */
     void *host_logger;               /* FMI 3.0: the host's fmi3LogMessageCallback */
     void *host_environment;          /* FMI 3.0: the host's instanceEnvironment */
+    int model_exchange;              /* instantiated as Model Exchange (builds with FMU_MODEL_EXCHANGE) */
+    double me_time_s;                /* Model Exchange: the time of fmi2SetTime */
 };
 
 /* The current communication time [s]: start + n * h, never accumulated. */
@@ -190,5 +192,15 @@ fmi2Status fmu_model_step(FmuInstance *inst, double t_s, double h_s);
 
 /* Computes the output variables in s.values from s.x (s.step_count is the index of the sample). */
 void fmu_model_outputs(FmuInstance *inst);
+
+#ifdef FMU_MODEL_EXCHANGE
+/* ---- hooks of a model built with Model Exchange too (cosim build-fmu --model-exchange) ---- */
+
+/* dx/dt of s.x (MODEL_N_STATES entries) at the held inputs: the same equations fmu_model_step integrates. */
+void fmu_model_derivatives(FmuInstance *inst, double *dxdt);
+
+/* The order of magnitude of each state (the solver's absolute tolerance is its relative one times this). */
+void fmu_model_nominals(const FmuInstance *inst, double *nominal);
+#endif
 
 #endif /* FMU_FRAMEWORK_H */

@@ -399,3 +399,38 @@ void fmu_model_outputs(FmuInstance *inst) {
     v[VR_OMEGA_X] = x[STATE(S_OMEGA, 0)];
     v[VR_OMEGA_Y] = x[STATE(S_OMEGA, 1)];
 }
+
+#ifdef FMU_MODEL_EXCHANGE
+/* Model Exchange: the right-hand side that fmu_model_step integrates, for the host's solver. */
+void fmu_model_derivatives(FmuInstance *inst, double *dxdt) {
+    const double *v = inst->s.values, *c = inst->s.cache, *x = inst->s.x;
+    StepConstants constants;
+    double decay[MODEL_N_DECAYING];
+    int with_friction;
+    if (c[C_LINEAR] != 0.0) {
+        memset(dxdt, 0, MODEL_N_STATES * sizeof dxdt[0]);
+        for (int axis = 0; axis < 2; axis++) {
+            const double omega = x[STATE(S_OMEGA, axis)];
+            const double torque = v[VR_K_X + axis] * v[VR_U_X + axis] + v[VR_D_X + axis];
+            dxdt[STATE(S_THETA, axis)] = omega;
+            dxdt[STATE(S_OMEGA, axis)] = (torque - v[VR_B_X + axis] * omega) / v[VR_J_X + axis];
+        }
+        return;
+    }
+    step_constants(inst, &constants);
+    with_friction = c[C_FRICTION_X] != 0.0 || c[C_FRICTION_Y] != 0.0;
+    if (c[C_COMPLIANT] != 0.0) compliant_axes(&constants, with_friction, x, dxdt, decay);
+    else rigid_axes(&constants, with_friction, x, dxdt, decay);
+}
+
+void fmu_model_nominals(const FmuInstance *inst, double *nominal) {
+    const double p = inst->s.cache[C_LEAD_M_PER_RAD];
+    for (int axis = 0; axis < 2; axis++) {
+        nominal[STATE(S_THETA, axis)] = 1.0;     /* rad */
+        nominal[STATE(S_OMEGA, axis)] = 10.0;    /* rad/s */
+        nominal[STATE(S_POS, axis)] = 1e-3;      /* m */
+        nominal[STATE(S_VEL, axis)] = 10.0 * p;  /* m/s at 10 rad/s */
+        nominal[STATE(S_Z, axis)] = 1e-6;        /* m: a bristle deflection of F_c / sigma0 ~ 1e-5 m */
+    }
+}
+#endif
