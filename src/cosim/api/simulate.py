@@ -149,6 +149,7 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
              stop_time_s: float | None = None, out: str | Path | None = None,
              controller_sample_time_s: float | None = None, input_csv: str | Path | None = None,
              plot: bool = True, timeseries: str = "csv", isolate: bool = False, timeout_s: float | None = None,
+             interface: str | None = None, tolerance: float | None = None,
              max_steps: int | None = None, progress: bool = False) -> Result:
     """Run one co-simulation, as ``cosim run`` does, and return its time series and summary.
 
@@ -196,6 +197,11 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         Run the FMU in a child process, so that its crash or hang becomes a failed run.
     timeout_s : float, optional
         With ``isolate``: wall-clock limit of the run [s].
+    interface : {"cs", "me"}, optional
+        ``"me"`` runs a Model Exchange interface although the FMU has Co-Simulation too (default: CS where there
+        is one).
+    tolerance : float, optional
+        Relative tolerance of the Model Exchange solver (default 1e-6).
     max_steps : int, optional
         Allow a run of more than 10^8 communication steps (up to this many).
     progress : bool
@@ -222,6 +228,7 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
                         identified=identified, tuned=tuned, step_s=step_s, stop_time_s=stop_time_s, out=out,
                         controller_sample_time_s=controller_sample_time_s, input_csv=input_csv, plot=plot,
                         timeseries_format=timeseries, isolate=isolate, timeout_s=timeout_s, max_steps=max_steps,
+                        interface=interface, tolerance=tolerance,
                         progress=progress)
     return result_of(run(config))
 

@@ -50,6 +50,11 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS",
                    help="with --isolate: stop the run after SECONDS of wall-clock time, a hung FMU or controller "
                         "included (exit code 10)")
+    p.add_argument("--interface", choices=("cs", "me"),
+                   help="me: run the FMU's Model Exchange interface (CVode inside each step) although it has "
+                        "Co-Simulation too; default: Co-Simulation where there is one (ME-only FMUs run as ME)")
+    p.add_argument("--tolerance", type=float, metavar="REL",
+                   help="relative tolerance of the Model Exchange solver (default 1e-6)")
     p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
                    help="allow a run of more than 10^8 communication steps (up to N)")
     p.add_argument("--config", type=Path, help="TOML file holding any of these options (flags override it)")
@@ -62,7 +67,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
     for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s",
                  "controller_sample_time_s", "input_csv", "out", "timeseries_format", "timeout_s", "max_steps",
-                 "identified"):
+                 "identified", "interface", "tolerance"):
         value = getattr(args, name)
         if value is not None:
             fields[name] = value

@@ -65,8 +65,18 @@ class FmuArchive:
         FMI 2.0 nor FMI 3.0, or (with ``runnable``) has a problem of :attr:`run_problems`.
     """
 
-    def __init__(self, path: str | Path, runnable: bool = True) -> None:
+    def __init__(self, path: str | Path, runnable: bool = True, interface: str | None = None,
+                 tolerance: float | None = None) -> None:
         self.path = Path(path)
+        if interface not in (None, "cs", "me"):
+            raise FmuFileError(f"the interface must be 'cs' (Co-Simulation) or 'me' (Model Exchange), got "
+                               f"{interface!r}")
+        if tolerance is not None and not (isinstance(tolerance, (int, float)) and 0.0 < tolerance < 1.0):
+            raise FmuFileError(f"the Model Exchange tolerance must be a number between 0 and 1, got {tolerance!r}")
+        #: The interface asked for (``None``: Co-Simulation where there is one, else Model Exchange).
+        self.requested_interface = interface
+        #: The relative tolerance of the Model Exchange solver (``None``: its default).
+        self.tolerance = tolerance
         self._unzip_dir: Path | None = None
         self._instances = 0
         self._check_file()
@@ -74,6 +84,8 @@ class FmuArchive:
         self.fmi_version = str(self.model_description.fmiVersion)
         self.variables: dict[str, Variable] = read_variables(self.model_description)
         self._check_value_references()
+        #: The interface a run uses: ``"cs"``, ``"me"``, or ``None`` if the FMU has neither asked for.
+        self.interface = self._choose_interface()
         self.run_problems = self._run_problems()
         if runnable and self.run_problems:
             raise FmuFileError(f"{self.path}: " + " ".join(self.run_problems))
@@ -174,19 +186,31 @@ class FmuArchive:
                                    f"({', '.join(str(v.start) for v in variables if v.start is not None)}). "
                                    "Re-export the FMU or fix its modelDescription.xml.")
 
+    def _choose_interface(self) -> str | None:
+        md = self.model_description
+        if self.requested_interface == "me":
+            return "me" if md.modelExchange is not None else None
+        if self.requested_interface == "cs" or md.coSimulation is not None:
+            return "cs" if md.coSimulation is not None else None
+        return "me" if md.modelExchange is not None else None
+
     def _run_problems(self) -> list[str]:
-        """What stops a Co-Simulation run of this FMU on this machine, each with what to ask for."""
+        """What stops a run of this FMU on this machine, each with what to ask for."""
         md = self.model_description
         version = "FMI 3.0" if self.fmi_major == 3 else "FMI 2.0"
-        cs = md.coSimulation
-        if cs is None:
-            others = [name for name, kind in (("Model-Exchange", md.modelExchange),
-                                              ("Scheduled-Execution", getattr(md, "scheduledExecution", None)))
+        if self.interface is None:
+            if self.requested_interface == "me":
+                return ["it has no Model Exchange interface (--interface me asks for one); drop --interface me "
+                        "to run its Co-Simulation interface."]
+            if self.requested_interface == "cs" and md.modelExchange is not None:
+                return ["it has no Co-Simulation interface (--interface cs asks for one); its Model Exchange "
+                        "interface runs without --interface cs."]
+            others = [name for name, kind in (("Scheduled-Execution", getattr(md, "scheduledExecution", None)),)
                       if kind is not None]
             kind = f"only a {' and a '.join(others)} interface" if others else "no interface at all"
-            return [f"it has {kind}: cosim steps Co-Simulation FMUs, which carry their own solver. Ask for (or "
-                    f"export) a {version} Co-Simulation FMU (in most tools a checkbox 'Co-Simulation' next to "
-                    "'Model Exchange')."]
+            return [f"it has {kind}: cosim steps Co-Simulation and Model Exchange FMUs. Ask for (or export) a "
+                    f"{version} Co-Simulation or Model Exchange FMU."]
+        cs = md.coSimulation if self.interface == "cs" else md.modelExchange
         problems = []
         library = f"binaries/{_platform(self.fmi_major)}/{cs.modelIdentifier}{_library_suffix()}"
         if library not in self._names:
@@ -250,6 +274,9 @@ class FmuArchive:
 
     def _interface(self):
         md = self.model_description
+        chosen = getattr(self, "interface", None)
+        if chosen == "me":
+            return md.modelExchange
         return md.coSimulation or md.modelExchange or getattr(md, "scheduledExecution", None)
 
     @property
@@ -293,8 +320,14 @@ class FmuArchive:
 
     def describe(self) -> dict[str, Any]:
         md = self.model_description
-        return {"file": str(self.path), "fmi_version": self.fmi_version, "guid": md.guid, "model_name": md.modelName,
-                "model_identifier": self.model_identifier, "generation_tool": md.generationTool}
+        described = {"file": str(self.path), "fmi_version": self.fmi_version, "guid": md.guid,
+                     "model_name": md.modelName, "model_identifier": self.model_identifier,
+                     "generation_tool": md.generationTool, "interface": self.interface}
+        if self.interface == "me":
+            from cosim.fmi.model_exchange import DEFAULT_TOLERANCE
+
+            described["tolerance"] = self.tolerance or DEFAULT_TOLERANCE
+        return described
 
     def info_text(self) -> str:
         """A human-readable listing of capabilities, variables and units (``cosim info``)."""
@@ -321,12 +354,17 @@ class FmuArchive:
                                                             ("step", de.stepSize), ("tolerance", de.tolerance))
                      if value is not None]
             lines.append(f"default exp.   {', '.join(given) if given else '(empty)'}")
+        if not self.run_problems:
+            lines.append("run as         " + ("Co-Simulation" if self.interface == "cs" else
+                                            "Model Exchange, integrated by CVode inside each step") +
+                         (" (--interface me: Model Exchange)" if self.interface == "cs" and md.modelExchange
+                          is not None else ""))
         if self.run_problems:
             lines.append("")
             lines.append("cosim cannot run this FMU here:")
             lines += [f"  - {p}" for p in self.run_problems]
         lines += [f"warning        {w}" for w in self.run_warnings]
-        if not self.run_problems and self.fmi_major == 3:
+        if not self.run_problems and self.fmi_major == 3 and self.interface == "cs":
             lines.append("run as         FMI 3.0 Co-Simulation in Step Mode (eventModeUsed=false, "
                          "earlyReturnAllowed=false)")
         lines.append("")

@@ -41,6 +41,8 @@ class FmiInstance:
     signatures: dict[str, tuple[Any, list]] = {}
     #: Numpy dtype of each FMI type read as an extra (non-Real) output, and the getter.
     extra_getters: dict[str, tuple[str, Any]] = {}
+    #: The compiled loop can step it (Co-Simulation instances).
+    supports_compiled_loop = True
 
     def __init__(self, archive: Any, instance_name: str) -> None:
         self.archive = archive
@@ -75,8 +77,9 @@ class FmiInstance:
                 fn = dll[name]
             except AttributeError as exc:
                 self.unload()
+                kind = "Model Exchange" if archive.interface == "me" else "Co-Simulation"
                 raise FmuFileError(f"the binary of {archive.path.name} does not export {name}, which every FMI "
-                                   f"{archive.fmi_version} Co-Simulation FMU must.") from exc
+                                   f"{archive.fmi_version} {kind} FMU must.") from exc
             fn.restype, fn.argtypes = restype, argtypes
             self.f[name] = fn
 

@@ -102,7 +102,9 @@ class IsolatedPlant(Plant):
         self.input_names = probe.input_names
         self.output_names = probe.output_names
         self.instance_name = probe.instance_name
-        self._native_compatible = probe.reads_real_outputs_only
+        self._native_compatible = probe.reads_real_outputs_only and archive.interface == "cs"
+        #: How the child opens the FMU: the same interface and Model Exchange tolerance as ``archive``.
+        self._archive_options = {"interface": archive.requested_interface, "tolerance": archive.tolerance}
         self._step_function = "fmi3DoStep" if archive.fmi_major == 3 else "fmi2DoStep"
         self.fmu_path = Path(archive.path)
         self.timeout_s = None if timeout_s is None else float(timeout_s)
@@ -134,7 +136,7 @@ class IsolatedPlant(Plant):
         self.process = context.Process(
             target=_child_main, name=f"cosim-fmu-{self.instance_name}", daemon=True,
             args=(child_end, shared, str(self.fmu_path), self.input_names, self.output_names, self.instance_name,
-                  str(self._work_dir), logging.getLogger("cosim").getEffectiveLevel()))
+                  str(self._work_dir), logging.getLogger("cosim").getEffectiveLevel(), self._archive_options))
         try:
             self.process.start()
         finally:
@@ -488,7 +490,7 @@ def _exit_when_orphaned() -> None:
 
 
 def _child_main(conn, shared, fmu_path: str, inputs: tuple[str, ...], outputs: tuple[str, ...],
-                instance_name: str, work_dir: str, log_level: int) -> None:
+                instance_name: str, work_dir: str, log_level: int, archive_options: dict | None = None) -> None:
     """The child's loop: one FMU instance, driven by the parent's requests until it asks to close."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes us
     try:  # a crashing FMU leaves no core file behind
@@ -503,7 +505,7 @@ def _child_main(conn, shared, fmu_path: str, inputs: tuple[str, ...], outputs: t
     _exit_when_orphaned()
     fd = conn.fileno()
     try:
-        archive = FmuArchive(fmu_path)
+        archive = FmuArchive(fmu_path, **(archive_options or {}))
         slave = FmuSlave(archive, inputs=inputs, outputs=outputs, instance_name=instance_name)
         buffer = np.frombuffer(shared, dtype=np.float64)[:len(inputs) + len(outputs)].reshape(1, -1)
     except BaseException as exc:

@@ -42,6 +42,15 @@ def recordable_outputs(archive: FmuArchive) -> list[str]:
     return [v.name for v in chosen]
 
 
+def _instance_class(archive: FmuArchive) -> type:
+    """The instance class of the archive's FMI version and interface."""
+    if archive.interface == "me":
+        from cosim.fmi.model_exchange import Fmi2ModelExchange, Fmi3ModelExchange
+
+        return Fmi3ModelExchange if archive.fmi_major == 3 else Fmi2ModelExchange
+    return Fmi3Instance if archive.fmi_major == 3 else Fmi2Instance
+
+
 class FmuSlave(Plant):
     """One Co-Simulation instance of an :class:`FmuArchive` (FMI 2.0 or 3.0), as a plant of the master.
 
@@ -136,7 +145,7 @@ class FmuSlave(Plant):
                 raise FmuFileError(f"{archive.path.name} says canBeInstantiatedOnlyOncePerProcess=true, but this "
                                    "run needs a second instance of it. Run the axes from two copies of the FMU file "
                                    "or in separate processes.")
-            instance = (Fmi3Instance if archive.fmi_major == 3 else Fmi2Instance)(archive, self.instance_name)
+            instance = _instance_class(archive)(archive, self.instance_name)
             instance.load()
             archive._instances += 1
             self._instance = instance
@@ -204,7 +213,7 @@ class FmuSlave(Plant):
 
         instance = self._instance
         if instance is None or instance.component is None or not self.reads_real_outputs_only \
-                or not fastloop.available():
+                or not instance.supports_compiled_loop or not fastloop.available():
             return None
         return fastloop.CompiledLoop(self, self._block, layout, controller_form)
 

@@ -93,6 +93,13 @@ class RunConfig:
         With ``isolate``: wall-clock limit of the run [s], for the FMU and the controller; ``None``: none.
     max_steps : int or None
         Allow a run of more than :data:`MAX_STEPS` communication steps (up to this many).
+    interface : str or None
+        ``"me"``: run the FMU's Model Exchange interface (integrated by CVode inside each step) although it
+        has Co-Simulation too; ``"cs"``: Co-Simulation only; ``None``: Co-Simulation where there is one. For a
+        plant file, the default of every ``[fmu.NAME]`` without an ``interface`` of its own.
+    tolerance : float or None
+        Relative tolerance of the Model Exchange solver (default
+        :data:`cosim.fmi.model_exchange.DEFAULT_TOLERANCE`); likewise the plant file's default.
     """
 
     fmu: Path = dataclasses.field(default_factory=bundled_fmu)
@@ -115,6 +122,8 @@ class RunConfig:
     isolate: bool = False
     timeout_s: float | None = None
     max_steps: int | None = None
+    interface: str | None = None
+    tolerance: float | None = None
 
     @property
     def closed_loop(self) -> bool:
@@ -146,7 +155,7 @@ class PlantCache:
     workers)."""
 
     def __init__(self) -> None:
-        self._archives: dict[Path, FmuArchive] = {}
+        self._archives: dict[tuple, FmuArchive] = {}
         self._slaves: dict[tuple, FmuSlave] = {}
         self._trajectories: dict[str, Any] = {}
 
@@ -158,10 +167,10 @@ class PlantCache:
             self._trajectories[spec] = from_spec(spec)
         return self._trajectories[spec]
 
-    def archive(self, path: Path) -> FmuArchive:
-        key = Path(path).resolve()
+    def archive(self, path: Path, interface: str | None = None, tolerance: float | None = None) -> FmuArchive:
+        key = (Path(path).resolve(), interface, tolerance)
         if key not in self._archives:
-            self._archives[key] = FmuArchive(path)
+            self._archives[key] = FmuArchive(path, interface=interface, tolerance=tolerance)
         return self._archives[key]
 
     def slave(self, archive: FmuArchive, inputs: list[str]) -> FmuSlave:
@@ -291,7 +300,8 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
 
     if config.timeseries_format not in ("csv", "npy", "none"):
         raise ConfigError(f"the time-series format must be csv, npy or none, got {config.timeseries_format!r}")
-    with contextlib.nullcontext(cache.archive(config.fmu)) if cache else FmuArchive(config.fmu) as archive:
+    with (contextlib.nullcontext(cache.archive(config.fmu, config.interface, config.tolerance)) if cache else
+          FmuArchive(config.fmu, interface=config.interface, tolerance=config.tolerance)) as archive:
         md = archive.model_description
         nominal, described_by = _fmu_nominal(config, archive)
         real_inputs = [v.name for v in archive.variables.values()
@@ -557,7 +567,7 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
     from cosim.plants.plantfile import load_plant_file
     from cosim.trajectories import from_spec
 
-    with load_plant_file(config.plant) as description:
+    with load_plant_file(config.plant, interface=config.interface, tolerance=config.tolerance) as description:
         nominal = _controller_nominal(config, description.nominal_for(config.params))
         signals = SignalMap()
         manipulators: list[Manipulator] = list(scenario.manipulators())
@@ -641,6 +651,8 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "isolate": config.isolate,
         "loop": master.loop,
         "timeout_s": config.timeout_s,
+        "interface": config.interface,
+        "tolerance": config.tolerance,
         "fmu": fmu_description,
         "controller": None if controller is None else {
             "name": controller_label(config.controller), "class": type(controller).__name__,

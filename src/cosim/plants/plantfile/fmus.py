@@ -18,14 +18,16 @@ from cosim.plants.units import to_si
 _FMU_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 
 
-def read_fmus(source: PlantSource, table: dict[str, Any], order: Any,
-              archives: dict[Path, FmuArchive]) -> list[FmuUnit]:
+def read_fmus(source: PlantSource, table: dict[str, Any], order: Any, archives: dict,
+              run_options: dict[str, Any] | None = None) -> list[FmuUnit]:
     """The FMU instances of ``[fmu.*]``: in ``[plant] order`` if given, else in the tables' order (which the
     loader then sorts along the connections, :func:`cosim.plants.order.stepping_order`).
 
-    ``archives`` collects the opened FMU files by path (one per file, shared by its instances);
-    the caller closes them.
+    ``archives`` collects the opened FMU files by path and interface (one per file, shared by its instances);
+    the caller closes them. ``run_options`` holds the run's ``interface`` and ``tolerance``, the defaults of
+    the tables' own ``interface`` and ``tolerance`` keys.
     """
+    run_options = run_options or {}
     where = source.where
     if not table:
         raise ConfigError(f"{source.path}: no FMU: add a table [fmu.NAME] with file = \"plant.fmu\"")
@@ -36,7 +38,8 @@ def read_fmus(source: PlantSource, table: dict[str, Any], order: Any,
                               f"with a letter; got {name!r}")
         if not isinstance(spec, dict):
             raise ConfigError(f"{where('fmu', name)}: must be a table with file = \"...\"")
-        source.check_keys(spec, ("fmu", name), {"file", "parameters", "ssp", "system"})
+        source.check_keys(spec, ("fmu", name), {"file", "parameters", "ssp", "system", "interface", "tolerance"})
+        options = _run_options(source, name, spec, run_options)
         if "ssp" in spec:
             archive = _system(source, name, spec, archives)
         elif "file" not in spec or not isinstance(spec["file"], str):
@@ -46,7 +49,7 @@ def read_fmus(source: PlantSource, table: dict[str, Any], order: Any,
             if "system" in spec:
                 raise ConfigError(f"{where('fmu', name, 'system')}: system = ... selects a system of an SSP; "
                                   "it needs ssp = \"FILE.ssp\" in place of file")
-            archive = _archive(source, spec["file"], ("fmu", name, "file"), archives)
+            archive = _archive(source, spec["file"], ("fmu", name, "file"), archives, options)
         parameters = _parameters(source, name, archive, source.table(spec, "parameters", ("fmu", name)))
         units.append(FmuUnit(name, archive, parameters))
     _check_single_instances(source, units)
@@ -65,17 +68,35 @@ def fmu_file(source: PlantSource, file: str) -> Path:
     return Path(os.path.normpath(resolved))
 
 
-def _archive(source: PlantSource, file: str, path: tuple[str, ...], archives: dict[Path, FmuArchive]) -> FmuArchive:
+def _run_options(source: PlantSource, name: str, spec: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """``interface`` ("cs" or "me") and ``tolerance`` of ``[fmu.NAME]``, else the run's."""
+    interface = spec.get("interface", defaults.get("interface"))
+    if interface not in (None, "cs", "me"):
+        raise ConfigError(f"{source.where('fmu', name, 'interface')}: \"cs\" (Co-Simulation) or \"me\" (Model "
+                          f"Exchange), got {interface!r}")
+    tolerance = spec.get("tolerance", defaults.get("tolerance"))
+    if tolerance is not None:
+        tolerance = finite_number(tolerance, source.where("fmu", name, "tolerance"), "tolerance")
+        if not 0.0 < tolerance < 1.0:
+            raise ConfigError(f"{source.where('fmu', name, 'tolerance')}: the relative tolerance of the Model "
+                              f"Exchange solver is between 0 and 1, got {tolerance!r}")
+    return {"interface": interface, "tolerance": tolerance}
+
+
+def _archive(source: PlantSource, file: str, path: tuple[str, ...], archives: dict,
+             options: dict[str, Any] | None = None) -> FmuArchive:
     resolved = fmu_file(source, file)
-    if resolved not in archives:
+    options = options or {}
+    key = (resolved, options.get("interface"), options.get("tolerance"))
+    if key not in archives:
         try:
-            archives[resolved] = FmuArchive(resolved)
+            archives[key] = FmuArchive(resolved, **options)
         except FmuFileError as exc:
             raise FmuFileError(f"{source.where(*path)} = {file!r}: {exc}") from exc
-    return archives[resolved]
+    return archives[key]
 
 
-def _system(source: PlantSource, name: str, spec: dict[str, Any], archives: dict[Path, Any]):
+def _system(source: PlantSource, name: str, spec: dict[str, Any], archives: dict):
     """The SSP system of ``[fmu.NAME] ssp = ...`` (one opened copy per instance: its components are its own)."""
     from cosim.plants.ssp.system import SspSystem
 
@@ -90,7 +111,7 @@ def _system(source: PlantSource, name: str, spec: dict[str, Any], archives: dict
         system = SspSystem(resolved, spec.get("system"))
     except (ConfigError, FmuFileError, VariableError) as exc:
         raise type(exc)(f"{source.where('fmu', name, 'ssp')} = {spec['ssp']!r}: {exc}") from exc
-    archives[Path(f"{resolved}#{name}")] = system
+    archives[(resolved, name)] = system
     return system
 
 

@@ -16,8 +16,12 @@ from cosim.plants.order import Link, direct_outputs, late_links, stepping_order
 TOP_LEVEL_TABLES = ("plant", "fmu", "nominal", "mechanics", "signals", "model_parameters", "connections")
 
 
-def load_plant_file(path: str | Path) -> PlantDescription:
+def load_plant_file(path: str | Path, interface: str | None = None, tolerance: float | None = None
+                    ) -> PlantDescription:
     """Read and validate a plant file against its FMUs.
+
+    ``interface`` and ``tolerance`` (``--interface``, ``--tolerance``) are the defaults of every ``[fmu.NAME]``
+    that does not give its own: the FMI interface to run and the Model Exchange solver's relative tolerance.
 
     Raises
     ------
@@ -29,21 +33,21 @@ def load_plant_file(path: str | Path) -> PlantDescription:
         A variable that does not exist (with close matches) or cannot be used as mapped.
     """
     source = PlantSource(Path(path))
-    archives: dict[Path, FmuArchive] = {}
+    archives: dict[tuple, FmuArchive] = {}
     try:
-        return _read(source, archives)
+        return _read(source, archives, {"interface": interface, "tolerance": tolerance})
     except BaseException:
         for archive in archives.values():
             archive.close()
         raise
 
 
-def _read(source: PlantSource, archives: dict[Path, FmuArchive]) -> PlantDescription:
+def _read(source: PlantSource, archives: dict, run_options: dict) -> PlantDescription:
     data = source.data
     source.check_keys(data, (), TOP_LEVEL_TABLES)
     plant = source.table(data, "plant")
     source.check_keys(plant, ("plant",), {"name", "order", "description"})
-    fmus = read_fmus(source, source.table(data, "fmu"), plant.get("order"), archives)
+    fmus = read_fmus(source, source.table(data, "fmu"), plant.get("order"), archives, run_options)
     units = {u.name: u for u in fmus}
     kind, nominal = read_nominal(source, source.table(data, "nominal"))
     mechanics = read_mechanics(source, data.get("mechanics", {}))

@@ -111,13 +111,11 @@ class SspSystem:
     # -- reading ---------------------------------------------------------------------------------------
     def _open_components(self) -> None:
         for c in self.system.components:
-            if c.implementation == "ModelExchange":
-                raise ConfigError(f"{self.path}: component {c.name!r} asks for implementation=\"ModelExchange\"; "
-                                  "cosim runs the Co-Simulation interface of SSP components")
             target = self._folder / f"{len(self.components)}_{Path(c.source).name}"
             target.write_bytes(self.structure.resources.read(c.source, f"component {c.name!r}"))
             try:
-                self.components[c.name] = FmuArchive(target)
+                interface = {"ModelExchange": "me", "CoSimulation": "cs"}.get(c.implementation)  # any: CS if any
+                self.components[c.name] = FmuArchive(target, interface=interface)
             except Exception as exc:
                 raise type(exc)(f"{self.path}: component {c.name!r} ({c.source}): {exc}") from exc
 

@@ -1,0 +1,16 @@
+/*
+ * Harmonic oscillator (see model.c): value references, state and cache layout.  Must match modelDescription.xml.
+ */
+#ifndef OSCILLATOR_MODEL_H
+#define OSCILLATOR_MODEL_H
+
+#define MODEL_GUID "{3f0b6c1e-52a4-4d7e-9c61-0a8e5b7d2f94}"
+
+enum { VR_F = 0, VR_X = 1, VR_V = 2, VR_OMEGA = 3, VR_X0 = 4, VR_V0 = 5, MODEL_N_VARIABLES };
+
+/* state: position [m], velocity [m/s] */
+enum { S_X = 0, S_V = 1, MODEL_N_STATES = 2 };
+
+enum { C_UNUSED = 0, MODEL_N_CACHE };
+
+#endif /* OSCILLATOR_MODEL_H */
