@@ -67,7 +67,9 @@ class Integrator:
     def do_step(self, t_s: float, step_s: float) -> None:
         instance, solver = self.instance, self.solver
         end_s = t_s + step_s
-        solver.reset(t_s)  # the held inputs may have jumped at t
+        if instance.inputs_changed:  # the held inputs jumped at t: restart from the state there
+            solver.reset(t_s)
+            instance.inputs_changed = False
         time_s = t_s
         while True:
             target_s = end_s
@@ -125,9 +127,34 @@ class _ModelExchange:
         raise FmuFailure(f"{self.where}: the event iteration at t = {time_s:.9g} s did not settle in 10000 "
                          "updates of the discrete states", self.t_s)
 
+    inputs_changed = True
+
+    def io(self, vr_in, vr_out, in_rows: list, out_rows: list, extras: list, block):
+        """The version's hot path, with the inputs compared to the last ones written (a change restarts CVode)."""
+        write, read = super().io(vr_in, vr_out, in_rows, out_rows, extras, block)
+        n_in = len(vr_in)
+        views = [(ctypes.c_double * n_in).from_address(row.value) for row in in_rows] if n_in else []
+        last: list[float] = []
+
+        def write_inputs(row: int) -> None:
+            nonlocal last
+            if n_in:
+                values = views[row][:]
+                if values != last:
+                    self.inputs_changed = True
+                    last = values
+            write(row)
+
+        return write_inputs, read
+
+    def set(self, var, value) -> None:
+        super().set(var, value)
+        self.inputs_changed = True
+
     def start_integration(self, start_time_s: float) -> None:
         """After Initialization Mode: the initial event iteration, continuous-time mode, the solver."""
         self._sizes()
+        self.inputs_changed = True
         self.event_iteration(start_time_s)
         self.enter_continuous_time_mode()
         self.integrator = Integrator(self, start_time_s, self.archive.tolerance or DEFAULT_TOLERANCE)
