@@ -33,6 +33,7 @@ def _fake_archive(default_experiment):
     archive = object.__new__(FmuArchive)  # an archive without a file: only what info_text reads
     archive.path, archive.model_description, archive.fmi_version = Path("m.fmu"), md, "2.0"
     archive.variables, archive.run_problems, archive.run_warnings = read_variables(md), [], []
+    archive.interface = "cs"
     return archive
 
 

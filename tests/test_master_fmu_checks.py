@@ -127,10 +127,15 @@ def test_fmi4_is_refused(tmp_path):
     assert "FMI 4.0" in message and "3.0" in message and "2.0" in message
 
 
-def test_model_exchange_only(tmp_path):
+def test_model_exchange_only_runs_as_me_and_no_interface_is_refused(tmp_path):
     p = make_fmu(tmp_path / "x.fmu", interfaces=ME, files={"binaries/linux64/m.so": b""})
-    message = message_of(p)
-    assert "Model-Exchange" in message and "Co-Simulation" in message
+    with FmuArchive(p) as archive:
+        assert archive.interface == "me" and not archive.run_problems
+    with pytest.raises(FmuFileError, match="no Co-Simulation interface"):
+        FmuArchive(p, interface="cs")
+    none = make_fmu(tmp_path / "none.fmu", interfaces="", files={"binaries/linux64/m.so": b""})
+    message = message_of(none)
+    assert "no interface at all" in message and "Co-Simulation or Model Exchange" in message
 
 
 def test_no_binary_but_sources(tmp_path):
@@ -174,12 +179,12 @@ def test_writing_to_a_non_input_is_refused(tmp_path):
 
 
 def test_cli_reports_without_traceback(tmp_path, capsys):
-    p = make_fmu(tmp_path / "x.fmu", interfaces=ME, files={"binaries/linux64/m.so": b""})
+    p = make_fmu(tmp_path / "x.fmu", interfaces="", files={"binaries/linux64/m.so": b""})
     code = main(["run", "--fmu", str(p), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == FmuFileError.exit_code
     assert err.startswith("cosim: error:") and "Traceback" not in err
-    assert "Model-Exchange" in err
+    assert "no interface at all" in err
 
 
 def test_extraction_folder_is_removed(tmp_path):
@@ -191,7 +196,7 @@ def test_extraction_folder_is_removed(tmp_path):
 
 
 @pytest.mark.parametrize("interfaces, files, stops, ask", [
-    (ME, {"binaries/linux64/m.so": b""}, "only a Model-Exchange interface", "Co-Simulation FMU"),
+    ("", {"binaries/linux64/m.so": b""}, "no interface at all", "Co-Simulation or Model Exchange FMU"),
     (CS, {"binaries/win64/m.dll": b""}, "no binary for this platform", "ask its vendor for a build"),
 ])
 def test_info_and_template_describe_an_fmu_that_cannot_run(tmp_path, capsys, interfaces, files, stops, ask):

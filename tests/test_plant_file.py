@@ -164,8 +164,10 @@ def test_fmus_that_cannot_run_are_refused_before_the_run(vendor, tmp_path):
 
     edited_copy(vendor / "LinearAxis.fmu", vendor / "MeOnly.fmu", model_exchange)
     path = variant(vendor, tmp_path, "linear_axes.toml", 'file = "LinearAxis.fmu"', 'file = "MeOnly.fmu"', "me.toml")
-    with pytest.raises(FmuFileError, match="only a Model-Exchange interface"):
-        load_plant_file(path)
+    with load_plant_file(path) as description:  # runs as Model Exchange now
+        assert description.fmus[0].archive.interface == "me"
+    with pytest.raises(FmuFileError, match=r"\[fmu.x_axis\] file.*no Co-Simulation interface"):
+        load_plant_file(path, interface="cs")
 
 
 def test_template_lists_the_fmu_and_becomes_a_valid_plant_file(vendor, tmp_path):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.errors import ConfigError
+from cosim.errors import ConfigError, FmuFileError
 from cosim.master.runner import RunConfig, run
 from cosim.plants.order import Link, late_links, stepping_order
 from cosim.plants.plantfile import load_plant_file
@@ -186,7 +186,8 @@ SSM = ('<ssd:ParameterBinding source="resources/gains.ssv"><ssd:ParameterMapping
     (lambda t: t.replace('type="application/x-fmu-sharedlibrary" source="resources/ServoAmplifier.fmu"',
                          'type="application/x-ssp-definition" source="resources/ServoAmplifier.fmu"'),
      "application/x-ssp-definition"),
-    (lambda t: t.replace('implementation="CoSimulation"', 'implementation="ModelExchange"'), "ModelExchange"),
+    (lambda t: t.replace('implementation="CoSimulation"', 'implementation="ModelExchange"'),
+     "no Model Exchange interface"),  # the pythonfmu table is CS only
     (lambda t: t.replace('<ssd:Elements>', '<ssd:Elements><ssd:System name="inner"/>'), "sub-system"),
 ])
 def test_what_cosim_does_not_apply_is_refused_by_name(vendor, tmp_path, edit, named):
@@ -195,7 +196,7 @@ def test_what_cosim_does_not_apply_is_refused_by_name(vendor, tmp_path, edit, na
     ssd.write_text(edit(ssd.read_text()))
     plant = tmp_path / "plant.toml"
     plant.write_text(PLANT_FILE.format(ssp="sys/drive.ssd"))
-    with pytest.raises(ConfigError, match=named) as info:
+    with pytest.raises((ConfigError, FmuFileError), match=named) as info:
         load_plant_file(plant)
     assert "[fmu.drive] ssp" in str(info.value)
 
