@@ -207,3 +207,18 @@ y0 = "y0"
     assert reference.outcome.error is None
     c = read_timeseries(tmp_path / "c" / "timeseries.csv")
     assert np.max(np.abs(a["x"] - c["x"])) < 1e-9 * 100 * np.max(np.abs(c["x"]))
+
+
+def test_a_sweep_runs_the_me_interface_and_each_point_equals_its_run_alone(built, tmp_path):
+    import cosim
+
+    gains = [10.0, 30.0]
+    table = cosim.sweep(grid={"controller.bandwidth_rad_s": gains}, fmu=built["xytable"], controller="p",
+                        stop_time_s=0.3, workers=1, out=tmp_path / "sweep", run_options={"interface": "me"})
+    assert len(table) == 2 and table.ok
+    for row, bandwidth in zip(table.rows, gains):
+        alone = cosim.simulate(fmu=built["xytable"], controller="p", controller_params={"bandwidth_rad_s": bandwidth},
+                               stop_time_s=0.3, interface="me")
+        assert alone.summary["fmu"]["interface"] == "me"
+        for metric in ("contour_error_mean_mm", "tracking_error_mean_mm", "steps"):
+            assert row[metric] == alone.summary[metric], metric

@@ -223,3 +223,19 @@ def test_info_and_template_describe_the_ssp(vendor, tmp_path, capsys):
     filled = PLANT_FILE.format(ssp="d.ssp")
     (tmp_path / "filled.toml").write_text(filled)
     assert main(["plant", "--check", str(tmp_path / "filled.toml")]) == 0
+
+
+def test_a_sweep_over_an_ssp_plant_equals_its_runs_alone(vendor, tmp_path):
+    import cosim
+
+    plant = ssp_plant(vendor, tmp_path / "ssp")
+    values = [2.18e-4, 4.36e-4]
+    table = cosim.sweep(grid={"plant.drive.table.inertia_x": values}, plant=plant, controller="ccc_dob",
+                        stop_time_s=0.3, workers=1, out=tmp_path / "sweep")
+    assert len(table) == 2 and table.ok
+    for row, value in zip(table.rows, values):
+        alone = cosim.simulate(plant=plant, controller="ccc_dob", params={"drive.table.inertia_x": value},
+                               stop_time_s=0.3)
+        for metric in ("contour_error_mean_mm", "tracking_error_mean_mm", "steps"):
+            assert row[metric] == alone.summary[metric], metric
+    assert table.rows[0]["tracking_error_mean_mm"] != table.rows[1]["tracking_error_mean_mm"]
