@@ -3,8 +3,9 @@
 * ``cosim build-fmu --model-exchange`` builds of the project's own models: the ME xytable agrees with its CS
   build (the linear plant solved exactly, the nonlinear one at a 1 µs internal step) within the solver's
   tolerance; the ME harmonic oscillator (fmus/oscillator) matches its closed form within 1e-3 (and far better).
-* An FMI 3.0 Model Exchange bouncing ball (pythonfmu3, tests/vendor_models/bouncing_ball3.py) bounces at its
-  closed-form impact times (state events).
+* FMI 3.0 Model Exchange models of pythonfmu3: a bouncing ball (tests/vendor_models/bouncing_ball3.py) bounces
+  at its closed-form impact times (state events); a ramp (switched_ramp3.py) turns round exactly at a time
+  event between two communication points.
 * Which interface runs: CS when both exist, unless ``--interface me``; an ME-only FMU runs as ME.
 """
 
@@ -222,3 +223,25 @@ def test_a_sweep_runs_the_me_interface_and_each_point_equals_its_run_alone(built
         assert alone.summary["fmu"]["interface"] == "me"
         for metric in ("contour_error_mean_mm", "tracking_error_mean_mm", "steps"):
             assert row[metric] == alone.summary[metric], metric
+
+
+def test_an_fmi3_me_time_event_off_the_step_grid_is_hit_exactly(tmp_path):
+    pytest.importorskip("pythonfmu3")
+    from vendor_models.build import build_model3
+
+    fmu = build_model3("switched_ramp3.py", tmp_path)
+    n, step_s, switch_s = 50, 0.01, 0.2345
+    with FmuArchive(fmu, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=[], outputs=["x", "a"])
+        slave.start(0.0, None, {"t_switch": switch_s})
+        block = np.zeros((n + 1, 2))
+        slave.bind(block, 0, 0)
+        slave.read_outputs(0)
+        for k in range(n):
+            slave.do_step(k * step_s, step_s)
+            slave.read_outputs(k + 1)
+        assert slave._instance.integrator.events == [1, 0, 0]  # one time event
+        slave.close()
+    t = np.arange(n + 1) * step_s
+    np.testing.assert_allclose(block[:, 0], np.where(t < switch_s, t, 2 * switch_s - t), rtol=0, atol=1e-12)
+    assert list(block[23:26, 1]) == [1.0, -1.0, -1.0]  # the switch inside the step from 0.23 to 0.24
