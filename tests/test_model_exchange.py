@@ -245,3 +245,27 @@ def test_an_fmi3_me_time_event_off_the_step_grid_is_hit_exactly(tmp_path):
     t = np.arange(n + 1) * step_s
     np.testing.assert_allclose(block[:, 0], np.where(t < switch_s, t, 2 * switch_s - t), rtol=0, atol=1e-12)
     assert list(block[23:26, 1]) == [1.0, -1.0, -1.0]  # the switch inside the step from 0.23 to 0.24
+
+
+def test_fmi2_state_events_of_the_me_oscillator_count_its_zero_crossings(built):
+    n, step_s, omega, x0, v0 = 200, 0.01, 2 * math.pi, 1.0, 0.5
+    parameters = {"omega": omega, "x0": x0, "v0": v0}
+    # x = R cos(omega t - phi): zeros where omega t - phi = pi/2 + k pi
+    phi = math.atan2(v0 / omega, x0)
+    t = np.arange(n + 1) * step_s
+    expected = np.floor((omega * t - phi - math.pi / 2) / math.pi) + 1
+    with FmuArchive(built["oscillator"], interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["f"], outputs=["x", "crossings"])
+        slave.start(0.0, None, parameters)
+        block = np.zeros((n + 1, 3))
+        slave.bind(block, 0, 1)
+        slave.read_outputs(0)
+        for k in range(n):
+            slave.write_inputs(k)
+            slave.do_step(k * step_s, step_s)
+            slave.read_outputs(k + 1)
+        assert slave._instance.integrator.events == [0, 4, 0]  # four state events in 2 s, no other
+        slave.close()
+    assert np.array_equal(block[:, 2], expected)
+    cs = open_loop(built["oscillator"], {"f": np.zeros(n)}, ["x", "crossings"], parameters, step_s)
+    assert np.array_equal(cs[:, 1], expected)

@@ -90,6 +90,7 @@ struct FmuInstance {
     void *host_environment;          /* FMI 3.0: the host's instanceEnvironment */
     int model_exchange;              /* instantiated as Model Exchange (builds with FMU_MODEL_EXCHANGE) */
     double me_time_s;                /* Model Exchange: the time of fmi2SetTime */
+    int me_event_pending;            /* Model Exchange: Event Mode entered from continuous time */
 };
 
 /* The current communication time [s]: start + n * h, never accumulated. */
@@ -201,6 +202,17 @@ void fmu_model_derivatives(FmuInstance *inst, double *dxdt);
 
 /* The order of magnitude of each state (the solver's absolute tolerance is its relative one times this). */
 void fmu_model_nominals(const FmuInstance *inst, double *nominal);
+
+#ifndef MODEL_N_EVENT_INDICATORS
+#define MODEL_N_EVENT_INDICATORS 0
+#endif
+#if MODEL_N_EVENT_INDICATORS > 0
+/* The event indicators (MODEL_N_EVENT_INDICATORS entries): a state event where one changes sign. */
+void fmu_model_event_indicators(FmuInstance *inst, double *z);
+
+/* A state event: update the discrete variables in s.values (called once per event). */
+void fmu_model_state_event(FmuInstance *inst);
+#endif
 #endif
 
 #endif /* FMU_FRAMEWORK_H */

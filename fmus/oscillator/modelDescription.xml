@@ -43,16 +43,20 @@
         initial="exact" description="initial position"><Real unit="m" start="1.0"/></ScalarVariable>
     <!-- 6 --><ScalarVariable name="v0" valueReference="5" causality="parameter" variability="fixed"
         initial="exact" description="initial velocity"><Real unit="m/s" start="0.0"/></ScalarVariable>
+    <!-- 7 --><ScalarVariable name="crossings" valueReference="6" causality="output" variability="discrete"
+        initial="calculated" description="zero crossings of x so far"><Integer/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <Outputs>
       <Unknown index="2" dependencies=""/>
       <Unknown index="3" dependencies=""/>
+      <Unknown index="7" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="2"/>
       <Unknown index="3"/>
+      <Unknown index="7"/>
     </InitialUnknowns>
   </ModelStructure>
 

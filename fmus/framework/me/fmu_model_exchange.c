@@ -1,8 +1,10 @@
 /*
  * FMI 2.0 Model Exchange entry points of the framework, compiled into builds with FMU_MODEL_EXCHANGE (cosim
  * build-fmu --model-exchange), which then export both interfaces.  The model's fmu_model_derivatives gives
- * dx/dt of the state s.x; the host integrates it.  The framework's models have no events: no event indicators,
- * no time events, and fmi2NewDiscreteStates changes nothing.  Outputs follow the state set by the host.
+ * dx/dt of the state s.x; the host integrates it.  A model may declare MODEL_N_EVENT_INDICATORS (default 0): the
+ * host then locates their sign changes (state events) and the model's fmu_model_state_event updates its
+ * discrete variables at fmi2NewDiscreteStates of such an event.  There are no time events.  Outputs follow
+ * the state set by the host.
  */
 #include <string.h>
 
@@ -86,7 +88,11 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
     ME_INSTANCE(c, "fmi2GetEventIndicators");
     if (!fmu_allowed(inst, "fmi2GetEventIndicators", FMU_MODES_GET)) return fmi2Error;
-    return count_ok(inst, "fmi2GetEventIndicators", ni, 0, eventIndicators) ? fmi2OK : fmi2Error;
+    if (!count_ok(inst, "fmi2GetEventIndicators", ni, MODEL_N_EVENT_INDICATORS, eventIndicators)) return fmi2Error;
+#if MODEL_N_EVENT_INDICATORS > 0
+    fmu_model_event_indicators(inst, eventIndicators);
+#endif
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
@@ -106,7 +112,9 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 
 fmi2Status fmi2EnterEventMode(fmi2Component c) {
     ME_INSTANCE(c, "fmi2EnterEventMode");
-    return fmu_allowed(inst, "fmi2EnterEventMode", FMU_MODE_STEP_COMPLETE) ? fmi2OK : fmi2Error;
+    if (!fmu_allowed(inst, "fmi2EnterEventMode", FMU_MODE_STEP_COMPLETE)) return fmi2Error;
+    inst->me_event_pending = 1; /* the host entered Event Mode from continuous time: a state event */
+    return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
@@ -116,7 +124,11 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
         fmu_log_error(inst, "fmi2NewDiscreteStates: NULL eventInfo");
         return fmi2Error;
     }
-    memset(eventInfo, 0, sizeof *eventInfo); /* no discrete states, no time event */
+    memset(eventInfo, 0, sizeof *eventInfo); /* settled at once, no time event */
+#if MODEL_N_EVENT_INDICATORS > 0
+    if (inst->me_event_pending) fmu_model_state_event(inst);
+#endif
+    inst->me_event_pending = 0;
     return fmi2OK;
 }
 

@@ -242,12 +242,12 @@ def build_fmu(model_dir: Path, out_path: Path, *, framework_dir: Path | None = N
     if model_exchange:
         if major != 2:
             raise ConfigError("--model-exchange builds FMI 2.0 FMUs; drop --fmi-version 3")
-        from cosim.fmi.me_description import number_of_states, with_model_exchange
+        from cosim.fmi.me_description import number_of_event_indicators, number_of_states, with_model_exchange
 
         me_folder = framework_dir / ME_FOLDER
         files = files[:0] + sorted(p for p in me_folder.iterdir() if p.suffix in SOURCE_SUFFIXES) + files
         description = with_model_exchange(description, number_of_states(model_dir / "model.h"),
-                                          str(model_description))
+                                          str(model_description), number_of_event_indicators(model_dir / "model.h"))
         defines["FMU_MODEL_EXCHANGE"] = "1"
     if major == 3:
         from cosim.fmi.fmi3_description import fmi3_model_description

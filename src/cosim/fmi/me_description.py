@@ -1,7 +1,8 @@
 """The modelDescription.xml of a framework model built with Model Exchange too (``cosim build-fmu --model-exchange``).
 
 Generated from the model folder's FMI 2.0 Co-Simulation description: a ``<ModelExchange>`` element (same
-model identifier: one binary exports both interfaces), ``numberOfEventIndicators="0"``, and the continuous
+model identifier: one binary exports both interfaces), ``numberOfEventIndicators`` (``MODEL_N_EVENT_INDICATORS``
+of ``model.h``, default 0), and the continuous
 states ``state[i]`` and their derivatives ``der(state[i])`` as local variables with value references
 ``MODEL_N_VARIABLES + i - 1`` and ``MODEL_N_VARIABLES + MODEL_N_STATES + i - 1``, listed under ``<Derivatives>``
 and ``<InitialUnknowns>`` of the model structure.
@@ -29,7 +30,14 @@ def number_of_states(model_header: Path) -> int:
     return int(found.group(1))
 
 
-def with_model_exchange(description: bytes, n_states: int, where: str) -> bytes:
+def number_of_event_indicators(model_header: Path) -> int:
+    """``MODEL_N_EVENT_INDICATORS`` of a model's ``model.h``, 0 if it defines none."""
+    text = model_header.read_text() if model_header.is_file() else ""
+    found = re.search(r"MODEL_N_EVENT_INDICATORS\s*=?\s*(\d+)", text)
+    return int(found.group(1)) if found else 0
+
+
+def with_model_exchange(description: bytes, n_states: int, where: str, n_indicators: int = 0) -> bytes:
     """The FMI 2.0 description ``description`` with the Model Exchange interface and the states added."""
     try:
         root = ET.fromstring(description)
@@ -45,7 +53,7 @@ def with_model_exchange(description: bytes, n_states: int, where: str) -> bytes:
                                       **{k: cs.get(k) for k in _COPIED if cs.get(k) is not None}})
     me.tail = cs.tail
     root.insert(list(root).index(cs), me)
-    root.set("numberOfEventIndicators", "0")
+    root.set("numberOfEventIndicators", str(n_indicators))
     existing = len(variables.findall("ScalarVariable"))
     first_vr = existing  # the framework's value references are 0 .. MODEL_N_VARIABLES - 1, in order
     for i in range(n_states):
