@@ -239,3 +239,19 @@ def test_a_sweep_over_an_ssp_plant_equals_its_runs_alone(vendor, tmp_path):
         for metric in ("contour_error_mean_mm", "tracking_error_mean_mm", "steps"):
             assert row[metric] == alone.summary[metric], metric
     assert table.rows[0]["tracking_error_mean_mm"] != table.rows[1]["tracking_error_mean_mm"]
+
+
+def test_a_sub_system_is_selected_by_its_path(vendor, reference, tmp_path):
+    folder = tmp_path / "nested"
+    ssd = write_ssd(vendor, folder)
+    ssd.write_text(ssd.read_text().replace(
+        '<ssd:System name="drive">', '<ssd:System name="outer"><ssd:Elements><ssd:System name="drive">').replace(
+        "</ssd:System>\n  <ssd:Units>", "</ssd:System></ssd:Elements></ssd:System>\n  <ssd:Units>"))
+    plant = tmp_path / "plant.toml"
+    plant.write_text(PLANT_FILE.format(ssp="nested/drive.ssd"))
+    with pytest.raises(ConfigError, match="system 'outer' contains the sub-system.*drive.*system = "):
+        load_plant_file(plant)
+    plant.write_text(plant.read_text().replace('ssp = "nested/drive.ssd"', 'ssp = "nested/drive.ssd"\nsystem = "outer.drive"'))
+    result = run_to(plant, tmp_path / "out")
+    for column, values in reference.items():
+        assert np.array_equal(result[column], values), column
