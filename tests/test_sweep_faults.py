@@ -71,6 +71,7 @@ def test_a_segfaulting_point_is_a_failed_row_and_the_sweep_goes_on(faulty_fmu, t
     rows = table(out)
     assert [r["status"] for r in rows] == ["completed", "failed", "completed", "failed", "completed"]
     assert all("killed by SIGSEGV" in rows[k]["error"] for k in (1, 3))
+    assert "Fatal Python error" not in capsys.readouterr().err  # the workers' crash dumps stay theirs
     assert rows[0]["contour_error_mean_mm"] == rows[2]["contour_error_mean_mm"] != ""
     assert list(private_tmp.iterdir()) == []  # the killed workers' extraction folders are gone
     assert json.loads((out / "summary.json").read_text())["status"] == "completed with failed points"
@@ -133,9 +134,18 @@ def test_a_sweep_of_too_many_points_is_refused_before_it_starts(tmp_path, capsys
     assert not (tmp_path / "s").exists()
 
 
-def test_a_scheduler_address_that_is_not_an_address_is_a_message(tmp_path, capsys):
+@pytest.mark.parametrize("address", ["not a url", "notanaddress"])
+def test_a_scheduler_address_that_is_not_an_address_is_a_message_and_keeps_the_previous_sweep(tmp_path, capsys,
+                                                                                               address):
     pytest.importorskip("distributed")
-    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--scheduler", "not a url",
-                 "--out", str(tmp_path / "s")]) == 2
+    out = tmp_path / "s"
+    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--stop-time", "0.05", "--workers", "1",
+                 "--out", str(out)]) == 0
+    before = (out / "sweep.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", "--fmu", str(XYTABLE), "--grid", "J_scale=1,2", "--scheduler", address,
+                 "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "cannot reach the Dask scheduler at 'not a url'" in err and "Traceback" not in err
+    assert f"--scheduler {address!r} is not a scheduler address: give it as tcp://HOST:PORT" in err
+    assert "Traceback" not in err
+    assert (out / "sweep.csv").read_bytes() == before  # the previous sweep is untouched
