@@ -174,8 +174,8 @@ def test_bad_input_raises_cosims_errors_with_their_exit_codes() -> None:
         cosim.simulate(fmu=FMU, plant=ROOT / "plant.toml")
     with pytest.raises(cosim.errors.FmuFileError):
         cosim.simulate(fmu=ROOT / "missing.fmu")
-    with pytest.raises(NotImplementedError, match="cosim tune"):
-        cosim.simulate(tuned="tuned.toml")
+    with pytest.raises(cosim.errors.ConfigError, match="missing.toml"):
+        cosim.simulate(tuned=ROOT / "missing.toml", stop_time_s=STOP_S)
 
 
 def test_identify_measures_the_fmus_inertia_and_damping(tmp_path: Path) -> None:

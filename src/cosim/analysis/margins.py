@@ -43,11 +43,19 @@ def open_loop_margins(loop: DiscreteLoop) -> dict[str, Any]:
         s = loop.responses(omega)["S"]
         open_loop = 1.0 / s - 1.0
     radius = loop.spectral_radius()
-    gain_margin, phase_crossover, reduction_margin, reduction_crossover = _gain_margin(omega, open_loop)
-    phase_margin, gain_crossover = _phase_margin(omega, open_loop)
+    return {"stable": bool(radius < 1.0), "spectral_radius": radius, **margins_of_open_loop(omega, open_loop)}
+
+
+def margins_of_open_loop(omega_rad_s: np.ndarray, open_loop: np.ndarray) -> dict[str, Any]:
+    """Gain, gain-reduction and phase margins and the peak of ``S = 1 / (1 + L)`` of an open loop ``L`` given at
+    the frequencies ``omega_rad_s`` (ascending; a model's dense grid or a measurement's lines), with the
+    frequencies of those margins (keys as :func:`open_loop_margins`, without the pole radius)."""
+    gain_margin, phase_crossover, reduction_margin, reduction_crossover = _gain_margin(omega_rad_s, open_loop)
+    phase_margin, gain_crossover = _phase_margin(omega_rad_s, open_loop)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = 1.0 / (1.0 + open_loop)
     finite = np.isfinite(s)
-    return {"stable": bool(radius < 1.0), "spectral_radius": radius,
-            "gain_margin_dB": gain_margin, "phase_crossover_Hz": phase_crossover,
+    return {"gain_margin_dB": gain_margin, "phase_crossover_Hz": phase_crossover,
             "gain_reduction_margin_dB": reduction_margin, "reduction_crossover_Hz": reduction_crossover,
             "phase_margin_deg": phase_margin, "gain_crossover_Hz": gain_crossover,
             "peak_S": float(np.max(np.abs(s[finite]))) if finite.any() else None}

@@ -176,7 +176,9 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     identified : str or Path, optional
         An ``identified.toml`` of :func:`cosim.identify`: the controller's nominal model and mechanics.
     tuned : str or Path, optional
-        A ``tuned.toml`` of the coming ``cosim tune``; not available yet.
+        A ``tuned.toml`` of :func:`cosim.tune`: its preset (``controller`` may be left at its default) with its
+        tuned parameters (``controller_params`` override them) and its identified model. Not with
+        ``identified``.
     step_s : float
         Communication step [s].
     stop_time_s : float, optional
@@ -212,8 +214,6 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     cosim.errors.CosimError
         A problem found before the first step: a bad option (:class:`~cosim.errors.ConfigError`), FMU file,
         variable, or result folder; each subclass carries its exit code.
-    NotImplementedError
-        ``tuned`` is given (``cosim tune`` is not built yet).
     """
     from cosim.master.runner import run
 
@@ -234,14 +234,11 @@ def run_config(*, fmu: str | Path | None = None, plant: str | Path | None = None
     ------
     cosim.errors.ConfigError
         Both ``fmu`` and ``plant``, or a controller that is neither a name, a path nor a ``Controller`` subclass.
-    NotImplementedError
-        ``tuned`` is given.
     """
     from cosim.master.runner import RunConfig
 
     if tuned is not None:
-        raise NotImplementedError("tuned= needs the tuned.toml of `cosim tune`, which is not built yet (issue 24); "
-                                  "pass the tuned gains as controller_params instead")
+        fields["tuned"] = Path(tuned)
     if fmu is not None and plant is not None:
         raise ConfigError("give either fmu or plant (the plant file names its FMUs), not both")
     controller = fields.get("controller")

@@ -23,8 +23,14 @@ def load_identified(path: str | Path) -> NominalPlant:
     data = read_toml(path, "identified file")
     unknown = set(data) - {"nominal", "mechanics"}
     if unknown:
+        hint = (" (a tuned.toml of `cosim tune`: pass it as --tuned)" if "controller" in unknown else "")
         raise ConfigError(f"{path}: unknown tables {sorted(unknown)}; an identified file has [nominal] and "
-                          "[mechanics] only")
+                          f"[mechanics] only{hint}")
+    return nominal_of_tables(data, path)
+
+
+def nominal_of_tables(data: dict, path: Path) -> NominalPlant:
+    """The :class:`NominalPlant` of the ``[nominal]`` and ``[mechanics]`` tables of the file ``path``."""
     table = data.get("nominal")
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: no [nominal] table (write it with `cosim identify ... --out DIR`)")

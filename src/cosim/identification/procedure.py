@@ -20,8 +20,8 @@ from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
 from cosim.results.progress import Progress
 
-OUTPUT_FILES = ("identified.toml", "identified.json", "experiments.npz", "bode.png", "friction.png",
-                "timeseries.png")
+OUTPUT_FILES = ("identified.toml", "identified.json", "experiments.npz", "frequency_response.npz", "bode.png",
+                "friction.png", "timeseries.png")
 
 
 @dataclasses.dataclass
@@ -161,6 +161,10 @@ def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x"
     toml = report.toml_text(plant, source.kind, results, header)
     if out is None:
         return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
+    from cosim.identification.responses import FRF_FILE, MeasuredResponse, save_measured
+
+    save_measured(out / FRF_FILE, {a: MeasuredResponse(r.frf.frequency_Hz, r.frf.table, r.frf.motor)
+                                   for a, r in results.items()})
     np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
                                                   for k, v in r.data.items()})
     wall = time.perf_counter() - started

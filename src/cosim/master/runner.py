@@ -72,6 +72,9 @@ class RunConfig:
         An ``identified.toml`` of ``cosim identify`` (or any file with its ``[nominal]`` and ``[mechanics]``
         tables): the controller's nominal model and mechanics, in place of the canonical model or the plant
         file's; ``nominal`` overrides apply on top.
+    tuned : Path or None
+        A ``tuned.toml`` of ``cosim tune``: its preset and parameters (``controller_params`` override them) and its
+        identified model, as ``identified`` would give it (give one of the two).
     controller_sample_time_s : float or None
         Controller sample time [s], a multiple of ``step_s``; ``None``: ``step_s``.
     input_csv : Path or None
@@ -106,6 +109,7 @@ class RunConfig:
     controller_params: dict[str, Any] = dataclasses.field(default_factory=dict)
     nominal: dict[str, Any] = dataclasses.field(default_factory=dict)
     identified: Path | None = None
+    tuned: Path | None = None
     controller_sample_time_s: float | None = None
     input_csv: Path | None = None
     out: Path | None = Path("results")
@@ -217,6 +221,8 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
     if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
         raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
     _sample_time_s(config)
+    if config.tuned is not None:
+        config = _with_tuned(config)
     if config.timeout_s is not None and not config.isolate:
         raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
                           "own process")
@@ -342,7 +348,7 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
         start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
                       f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
                       "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
-        unknown = described_by is None and config.identified is None
+        unknown = described_by is None and config.identified is None and config.tuned is None
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant_description": None if described_by is None else str(described_by)},
@@ -357,7 +363,7 @@ def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, 
     the description file used, if any."""
     from cosim.plants.bundled import bundled_nominal, description_file
 
-    if config.identified is not None:
+    if config.identified is not None or config.tuned is not None:
         return _controller_nominal(config, None), None
     md = archive.model_description
     base = NominalPlant.canonical()
@@ -593,14 +599,32 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
                         notes=_mechanics_note(controller, nominal,
-                                              not description.mechanics_groups and config.identified is None,
+                                              not description.mechanics_groups and config.identified is None
+                                              and config.tuned is None,
                                               f"the plant file {description.path.name} (it has no [mechanics])"),
                         start_hint=start_hint)
 
 
+def _with_tuned(config: RunConfig) -> RunConfig:
+    """``config`` with the preset and parameters of its ``--tuned`` file (the run's own parameters on top)."""
+    from cosim.control.tuned import controller_with_tuned, load_tuned
+
+    if config.identified is not None:
+        raise ConfigError("give --tuned or --identified, not both: a tuned file carries the identified model it was "
+                          "tuned on")
+    tuned = load_tuned(config.tuned)
+    controller, params = controller_with_tuned(tuned, config.controller, config.controller_params,
+                                               DEFAULT_CONTROLLER)
+    return dataclasses.replace(config, controller=controller, controller_params=params)
+
+
 def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | None) -> NominalPlant:
-    """The controller's model: ``--identified``, else the plant file's ``[nominal]``, else the canonical one;
-    then the ``--nominal`` overrides."""
+    """The controller's model: ``--tuned``'s or ``--identified``'s, else the plant file's ``[nominal]``, else the
+    canonical one; then the ``--nominal`` overrides."""
+    if config.tuned is not None:
+        from cosim.control.tuned import load_tuned
+
+        return _with_overrides(load_tuned(config.tuned).nominal, config.nominal)
     if config.identified is not None:
         from cosim.control.identified import load_identified
 
@@ -649,6 +673,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "nominal_model": nominal.to_dict() if controller is not None else None,
         "mechanics": getattr(controller, "mechanics", nominal.mechanics).to_table() if controller is not None else None,
         "identified": None if config.identified is None else str(config.identified),
+        "tuned": None if config.tuned is None else _tuned_summary(config.tuned),
         "trajectory": None if trajectory is None else trajectory.describe(),
         "scenario": {**scenario.describe(), "plant_values": scenario.plant_parameters(nominal)},
         "parameters": dict(parameters),
@@ -669,3 +694,10 @@ def _plot(report: RunReport) -> None:
         raise
     except Exception as exc:  # a plot must never cost the results
         log.warning("plotting failed (%s: %s); the results are complete without the plots", type(exc).__name__, exc)
+
+
+def _tuned_summary(path: Path) -> dict[str, Any]:
+    """What ``summary.json`` records of the ``--tuned`` file: the file, its preset and its parameters."""
+    from cosim.control.tuned import load_tuned
+
+    return load_tuned(path).describe()
