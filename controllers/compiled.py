@@ -234,6 +234,10 @@ def _friction_constants(term) -> tuple[float, float, float, float, float] | None
 def _two_dof_form(c: TwoDof) -> CompiledForm | None:
     if c.dob_x is None and c.dob_motor_x is None:
         return None
+    if c.ff_advance_steps_x != c.ff_advance_steps or c.ff_advance_steps_y != c.ff_advance_steps:
+        return None  # the compiled loop has one advance for both axes
+    if c._spring_on:
+        return None  # and no spring feedforward
     motion = 1.0 if c.deflection_ff else 0.0
     axes = []
     for axis in ("x", "y"):

@@ -358,11 +358,19 @@ class TwoDof(CrossCoupledDob):
     ----------
     ff_advance_steps : float
         How far ahead [samples] the feedforward evaluates the reference; default 0.
+    ff_advance_steps_x, ff_advance_steps_y : float, optional
+        The same for one axis (default ``ff_advance_steps``): an axis with more dead time needs more advance for
+        both axes to lag the reference equally (``cosim tune`` sets them from the identified dead times).
     feedforward : bool
         The model feedforward ``u_ff``; default on.
     friction_ff : bool or "auto"
         Friction feedforward: "auto" (default) on for each axis whose Coulomb (or static) friction is
         known and non-zero; true requires it; false off.
+    spring_ff : bool or "auto"
+        Feedforward of a spring to ground, ``lead k (r - r_0) / Kn`` with ``k`` the ground stiffness and ``r_0``
+        the reference's first position (where the plant rests at the start): "auto" (default) on for each axis
+        whose ground stiffness is known and non-zero; true requires it; false off. Applied outside the observer's
+        command input, like the friction feedforward.
     compliance_ff : bool or "auto"
         Compensate the screw deflection and backlash in the motor-encoder observer: "auto" (default)
         on for each axis whose moving mass and screw stiffness are known; true requires them; false off.
@@ -390,12 +398,18 @@ class TwoDof(CrossCoupledDob):
     default_dob_sensor = "auto"
 
     def __init__(self, sample_time_s: float, nominal: NominalPlant, *, ff_advance_steps: float = 0.0,
+                 ff_advance_steps_x: float | None = None, ff_advance_steps_y: float | None = None,
                  feedforward: bool = True, friction_ff: Any = "auto", compliance_ff: Any = "auto",
+                 spring_ff: Any = "auto",
                  backlash_force_N: float = 2.0, blend_time_s: float = 0.02, deflection_ff: Any = True,
                  **kwargs: Any) -> None:
         overrides = {k: kwargs.pop(k) for k in list(kwargs) if is_table_key(k)}
         super().__init__(sample_time_s, nominal, **kwargs)
         self.ff_advance_steps = as_float("ff_advance_steps", ff_advance_steps, minimum=0.0)
+        self.ff_advance_steps_x = (self.ff_advance_steps if ff_advance_steps_x is None
+                                   else as_float("ff_advance_steps_x", ff_advance_steps_x, minimum=0.0))
+        self.ff_advance_steps_y = (self.ff_advance_steps if ff_advance_steps_y is None
+                                   else as_float("ff_advance_steps_y", ff_advance_steps_y, minimum=0.0))
         self.feedforward = as_bool("feedforward", feedforward)
         self.friction_ff = as_switch("friction_ff", friction_ff)
         self.compliance_ff = as_switch("compliance_ff", compliance_ff)
@@ -416,15 +430,32 @@ class TwoDof(CrossCoupledDob):
         self._fric_gain_y = nominal.y.lead_m_per_rad / nominal.y.K
         tx, ty = self.terms["x"], self.terms["y"]
         self._friction_on = tx.friction_on or ty.friction_on
+        self.spring_ff = as_switch("spring_ff", spring_ff)
+        self._spring_gain_x, self._spring_gain_y = (self._spring_gain(a, self.spring_ff) for a in ("x", "y"))
+        self._spring_on = bool(self._spring_gain_x or self._spring_gain_y)
         self._compliance_on = tx.compliance_on or ty.compliance_on
         self._advance_s = self.ff_advance_steps * self.sample_time_s
+        self._advance_x_s = self.ff_advance_steps_x * self.sample_time_s
+        self._advance_y_s = self.ff_advance_steps_y * self.sample_time_s
+        self._advancing = bool(self.ff_advance_steps_x or self.ff_advance_steps_y)
         self.blend_time_s = as_float("blend_time_s", blend_time_s, minimum=0.0)
         self._blend_alpha = (self.sample_time_s / (self.blend_time_s + self.sample_time_s)
                              if self.blend_time_s > 0.0 else 0.0)
         self.reset()
 
+    def _spring_gain(self, axis: str, switch: Any) -> float:
+        """Command per metre of reference travel [V/m] of the spring feedforward of ``axis`` (0: off)."""
+        k = getattr(self.mechanics, axis).ground_stiffness
+        if switch is True and not k:
+            raise ConfigError(f"spring_ff=true needs the {axis} axis's ground stiffness: state ground_stiffness_{axis}"
+                              "_N_m in the plant file's [mechanics], with --nominal, or as a controller parameter")
+        if switch is False or not k:
+            return 0.0
+        return getattr(self, f"_fric_gain_{axis}") * float(k)
+
     def reset(self) -> None:
         super().reset()
+        self._x_rest = self._y_rest = math.nan
         self._ax_prev = math.nan
         self._ay_prev = math.nan
         self._blend_x = self._blend_y = math.nan
@@ -446,18 +477,22 @@ class TwoDof(CrossCoupledDob):
             fy = self._friction_y(ref.y, vy)
         else:
             fx = fy = 0.0
-        steps = self.ff_advance_steps
-        if steps:  # evaluate the reference `steps` samples ahead
+        if self._advancing:  # evaluate the reference ff_advance_steps_x/_y samples ahead
             if self._ax_prev != self._ax_prev:  # first sample: no acceleration history yet
                 self._ax_prev, self._ay_prev = ax, ay
-            adv = self._advance_s
-            vx += ax * adv
-            vy += ay * adv
-            ax, ay, self._ax_prev, self._ay_prev = ax + (ax - self._ax_prev) * steps, ay + (ay - self._ay_prev) * steps, ax, ay
+            vx += ax * self._advance_x_s
+            vy += ay * self._advance_y_s
+            ax, ay, self._ax_prev, self._ay_prev = (ax + (ax - self._ax_prev) * self.ff_advance_steps_x,
+                                                    ay + (ay - self._ay_prev) * self.ff_advance_steps_y, ax, ay)
         ffx = self._ff_acc_x * ax + self._ff_vel_x * vx
         ffy = self._ff_acc_y * ay + self._ff_vel_y * vy
         ufx = self._fric_gain_x * fx
         ufy = self._fric_gain_y * fy
+        if self._spring_on:
+            if self._x_rest != self._x_rest:  # first sample: the plant rests where the reference starts
+                self._x_rest, self._y_rest = ref.x, ref.y
+            ufx += self._spring_gain_x * (ref.x - self._x_rest)
+            ufy += self._spring_gain_y * (ref.y - self._y_rest)
         ucx, ucy, cx, cy, eps = self._feedback(ref, meas)
         if self._compliance_on:
             deflection_x, u = self._deflection_x(ref.x, ref.vx, ref.ax, fx)
@@ -487,8 +522,11 @@ class TwoDof(CrossCoupledDob):
         return ux, uy, ffx + ufx, ffy + ufy, dx, dy, cx, cy, eps
 
     def parameters(self) -> dict[str, Any]:
-        return {**super().parameters(), "ff_advance_steps": self.ff_advance_steps, "feedforward": self.feedforward,
-                "friction_ff": self.friction_ff, "compliance_ff": self.compliance_ff,
+        return {**super().parameters(), "ff_advance_steps": self.ff_advance_steps,
+                "ff_advance_steps_x": self.ff_advance_steps_x, "ff_advance_steps_y": self.ff_advance_steps_y,
+                "feedforward": self.feedforward,
+                "friction_ff": self.friction_ff, "compliance_ff": self.compliance_ff, "spring_ff": self.spring_ff,
+                "spring_ff_V_per_m": {"x": self._spring_gain_x, "y": self._spring_gain_y},
                 "backlash_force_N": self.backlash_force_N, "deflection_ff": self.deflection_ff,
                 "blend_time_s": self.blend_time_s,
                 "mechanics_used": self.mechanics.to_table(), "mechanics_overridden": sorted(self.mechanics_overrides),

@@ -136,6 +136,11 @@ class UnhealthyRun(CosimError):
 UNHEALTHY_STATUSES = ("diverged", "saturated")
 
 
+class TuningError(CosimError):
+    """``cosim tune`` found no design to write: none met the margins, or the best was worse in simulation than the
+    preset's defaults (what it found is in ``tuned.json``)."""
+
+
 class LimitError(ConfigError):
     """The run or sweep would be larger than a sane limit; an explicit ``--max-steps`` / ``--max-points`` allows
     it."""

@@ -238,7 +238,9 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
         report = run(config)
         reports[direction] = report
         result["runs"][direction] = {"folder": direction, "status": report.summary.get("status"),
-                                     "evaluated_from_s": window.start_s, "evaluated_to_s": window.end_s}
+                                     "evaluated_from_s": window.start_s, "evaluated_to_s": window.end_s,
+                                     "contour_error_mean_um": report.summary.get("contour_error_mean_um"),
+                                     "contour_error_max_um": report.summary.get("contour_error_max_um")}
         if report.exit_code != 0:
             result.update(status="failed", exit_code=report.exit_code,
                           error=f"the {direction.upper()} run failed: {report.summary.get('error')}")

@@ -8,8 +8,8 @@ What is designed, and why (docs/tune.md):
 * the observer's Q filter (time constant on the sensor it uses, order and relative degree): the observer's
   bandwidth, limited by the resonance and the dead time through the margins;
 * the CCC gain (it raises the loop gain across the path, so the across-path loop must meet the margins too);
-* the feedforward advance (``2dof``): the dead time in samples, so that the feedforward arrives when the reference
-  does.
+* the feedforward advance of each axis (``2dof``): its dead time in samples, so that the feedforward arrives when
+  the reference does and an axis with a dead time does not lag the other.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ BANDWIDTHS_RAD_S = tuple(float(v) for v in np.round(np.geomspace(10.0, 80.0, 10)
 TAUS_S = (0.002, 0.0025, 0.003, 0.004, 0.005, 0.006, 0.008, 0.010, 0.012, 0.015, 0.020)
 #: Q-filter shapes tried, (order N, relative degree r) of eq. 10: the preset's (4, 2) and two with more phase.
 Q_SHAPES = ((4, 2), (3, 2), (3, 3))
-#: CCC gain ratios tried around the best design.
-CCC_RATIOS = (0.0, 0.5, 1.0, 2.0, 4.0)
+#: CCC gain ratios tried (``Gp = ratio Kp``; 1 is the presets' default).
+CCC_RATIOS = (0.5, 1.0, 2.0, 4.0)
 #: Presets the tuner designs, and whether they have an observer and a feedforward.
 PRESETS = {"p": (False, False), "ccc": (False, False), "ccc_dob": (True, False), "2dof": (True, True)}
 
@@ -84,18 +84,24 @@ def observer_parameters(preset: str, knowledge: PlantKnowledge, tau_s: float, sh
 
 
 def candidate_grid(preset: str, knowledge: PlantKnowledge) -> list[dict[str, Any]]:
-    """Every first-stage design: bandwidth x (observer time constant x Q shape), CCC gain ratio 1, feedforward
-    advance the dead time in samples."""
+    """Every first-stage design: bandwidth x CCC gain ratio x (observer time constant x Q shape), feedforward
+    advance each axis's dead time in samples."""
     observer, feedforward = PRESETS[preset]
     fixed: dict[str, Any] = {}
     if feedforward:
-        fixed["ff_advance_steps"] = float(knowledge.delay_steps)
+        fixed.update(advance_parameters(knowledge, 0.0))
     designs = []
     observers = ([observer_parameters(preset, knowledge, tau, shape) for shape in Q_SHAPES for tau in TAUS_S]
                  if observer else [{}])
-    for bandwidth, extra in itertools.product(BANDWIDTHS_RAD_S, observers):
-        designs.append({"bandwidth_rad_s": bandwidth, **extra, **fixed})
+    ratios = [{}] if preset == "p" else [{"ccc_gain_ratio": r} for r in CCC_RATIOS]
+    for bandwidth, ratio, extra in itertools.product(BANDWIDTHS_RAD_S, ratios, observers):
+        designs.append({"bandwidth_rad_s": bandwidth, **ratio, **extra, **fixed})
     return designs
+
+
+def advance_parameters(knowledge: PlantKnowledge, extra_steps: float) -> dict[str, float]:
+    """The feedforward advance of each axis: its dead time in samples plus ``extra_steps``."""
+    return {f"ff_advance_steps_{a}": float(knowledge.models[a].delay_steps) + extra_steps for a in ("x", "y")}
 
 
 def check_margins(preset: str, params: Mapping[str, Any], knowledge: PlantKnowledge) -> dict[str, dict[str, Any]]:
@@ -107,29 +113,47 @@ def check_margins(preset: str, params: Mapping[str, Any], knowledge: PlantKnowle
             for axis in ("x", "y")}
 
 
-def frontier(candidates: list[Candidate]) -> list[Candidate]:
-    """Of the designs that meet the margins, for each observer (time constant and shape) the one of the highest
-    bandwidth: the fastest loop each observer allows."""
-    best: dict[tuple, Candidate] = {}
+def _observer_key(params: Mapping[str, Any]) -> tuple:
+    return tuple(sorted((k, v) for k, v in params.items() if k not in ("bandwidth_rad_s", "ccc_gain_ratio")))
+
+
+def fastest(candidates: list[Candidate], by: Callable[[Mapping[str, Any]], Any]) -> list[Candidate]:
+    """Of the designs that meet the margins, for each value of ``by(params)`` the one of the highest bandwidth."""
+    best: dict[Any, Candidate] = {}
     for c in candidates:
-        if not c.meets_margins:
-            continue
-        key = tuple(sorted((k, v) for k, v in c.params.items() if k != "bandwidth_rad_s"))
-        if key not in best or c.params["bandwidth_rad_s"] > best[key].params["bandwidth_rad_s"]:
+        key = by(c.params)
+        if c.meets_margins and (key not in best or
+                                c.params["bandwidth_rad_s"] > best[key].params["bandwidth_rad_s"]):
             best[key] = c
     return list(best.values())
 
 
-def refinements(preset: str, best: Candidate, knowledge: PlantKnowledge) -> list[dict[str, Any]]:
-    """Second-stage designs around ``best``: other CCC gain ratios and feedforward advances."""
-    observer, feedforward = PRESETS[preset]
+def sharpen_bandwidth(preset: str, candidate: Candidate, knowledge: PlantKnowledge, steps: int = 4) -> Candidate:
+    """``candidate`` (which meets the margins) with the highest bandwidth below the next grid bandwidth that still
+    meets them, by bisection in log bandwidth."""
+    low = candidate
+    grid = [b for b in BANDWIDTHS_RAD_S if b > candidate.params["bandwidth_rad_s"]]
+    if not grid:
+        return candidate
+    high = grid[0]
+    for _ in range(steps):
+        middle = round(float(np.sqrt(low.params["bandwidth_rad_s"] * high)), 2)
+        trial = Candidate({**low.params, "bandwidth_rad_s": middle})
+        trial.margins = check_margins(preset, trial.params, knowledge)
+        if trial.meets_margins:
+            low = trial
+        else:
+            high = middle
+    return low
+
+
+def advance_refinements(preset: str, best: Candidate, knowledge: PlantKnowledge) -> list[dict[str, Any]]:
+    """Designs ``best`` with half a sample and a sample more feedforward advance (the zero-order hold's half-sample
+    lag, the sampling of the measurement)."""
+    _, feedforward = PRESETS[preset]
     out = []
-    if preset != "p":
-        out += [{**best.params, "ccc_gain_ratio": r} for r in CCC_RATIOS if r != best.params.get("ccc_gain_ratio", 1.0)]
     if feedforward:
-        d = float(knowledge.delay_steps)
-        out += [{**best.params, "ff_advance_steps": a} for a in (d + 0.5, d + 1.0, max(d - 1.0, 0.0))
-                if a != best.params.get("ff_advance_steps")]
+        out += [{**best.params, **advance_parameters(knowledge, extra)} for extra in (0.5, 1.0)]
     return out
 
 
@@ -138,8 +162,9 @@ Simulator = Callable[[Mapping[str, Any]], dict[str, Any]]
 
 def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
            progress: Callable[[str], None] = lambda text: None) -> tuple[Candidate | None, list[Candidate]]:
-    """Design ``preset`` for the plant: every candidate checked against the margins, the fastest of each observer
-    simulated, then the CCC gain and the feedforward advance refined around the best.
+    """Design ``preset`` for the plant: every candidate checked against the margins; simulated, the fastest design
+    of each observer with the default CCC gain ratio, then for the three best observers the fastest design of each
+    CCC gain ratio, then more feedforward advance on the best.
 
     ``simulate(params)`` runs the plant with those parameters and returns its figures (``healthy``,
     ``contour_error_mean_um``, ...).
@@ -153,20 +178,29 @@ def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
     grid = [Candidate(p) for p in candidate_grid(preset, knowledge)]
     for c in grid:
         c.margins = check_margins(preset, c.params, knowledge)
-    feasible = frontier(grid)
-    progress(f"{sum(c.meets_margins for c in grid)} of {len(grid)} designs meet the margins; simulating "
-             f"{len(feasible)}")
-    for c in feasible:
+    default_ratio = [c for c in grid if c.params.get("ccc_gain_ratio", 1.0) == 1.0]
+    first = [sharpen_bandwidth(preset, c, knowledge) for c in fastest(default_ratio, _observer_key)]
+    progress(f"{sum(c.meets_margins for c in grid)} of {len(grid)} designs meet the margins; simulating the "
+             f"fastest of each of {len(first)} observers")
+    for c in first:
         c.simulated = simulate(c.params)
-    ranked = sorted((c for c in feasible if np.isfinite(c.score)), key=lambda c: c.score)
+    ranked = sorted((c for c in first if np.isfinite(c.score)), key=lambda c: c.score)
     if not ranked:
         return None, grid
-    best = ranked[0]
-    extra = [Candidate(p) for p in refinements(preset, best, knowledge)]
+    chosen = {_observer_key(c.params) for c in ranked[:3]}
+    second = [sharpen_bandwidth(preset, c, knowledge)
+              for c in fastest([c for c in grid if _observer_key(c.params) in chosen],
+                               lambda p: (_observer_key(p), p.get("ccc_gain_ratio")))
+              if c.params.get("ccc_gain_ratio", 1.0) != 1.0]
+    for c in second:
+        c.simulated = simulate(c.params)
+    best = min([*ranked, *second], key=lambda c: c.score)
+    extra = [Candidate(p) for p in advance_refinements(preset, best, knowledge)]
     for c in extra:
         c.margins = check_margins(preset, c.params, knowledge)
         if c.meets_margins:
             c.simulated = simulate(c.params)
-    progress(f"refined the CCC gain and the feedforward advance: {sum(c.simulated is not None for c in extra)} runs")
+    progress(f"simulated {len(second)} CCC gains and {sum(c.simulated is not None for c in extra)} feedforward "
+             "advances")
     best = min([best, *extra], key=lambda c: c.score)
-    return best, grid + extra
+    return best, grid + first + second + extra

@@ -74,7 +74,7 @@ def shortfalls(margins: dict[str, Any]) -> list[str]:
     return missed
 
 
-def _slack(margins: dict[str, Any]) -> float:
+def slack(margins: dict[str, Any]) -> float:
     """The smallest margin relative to its threshold (< 1: missed; -inf: unstable), to find the worse loop."""
     if margins.get("stable") is False:
         return -math.inf
@@ -104,8 +104,8 @@ def axis_margins(controller: Any, axis: str, model: AxisModel, measured: Measure
             uses_motor = loop.h_num is not None
             open_loop = open_loop_on(loop, omega, measured.table, measured.motor if uses_motor else None)
             on_measured.append(with_modulus(margins_of_open_loop(omega, open_loop)))
-    worst_model = min(on_model, key=_slack)
-    worst_measured = min(on_measured, key=_slack) if on_measured else None
+    worst_model = min(on_model, key=slack)
+    worst_measured = min(on_measured, key=slack) if on_measured else None
     missed = [f"model: {m}" for m in shortfalls(worst_model)]
     if worst_measured is not None:
         missed += [f"measured: {m}" for m in shortfalls(worst_measured)]
