@@ -26,6 +26,7 @@ _EXPORTS = {
     "identify": "cosim.api.identify", "Identified": "cosim.api.identify",
     "circular_test": "cosim.api.studies", "CircularTestResult": "cosim.api.studies",
     "sweep": "cosim.api.studies", "SweepResult": "cosim.api.studies",
+    "tune": "cosim.api.tune", "Tuned": "cosim.api.tune",
     "Controller": "cosim.control.controller", "Reference": "cosim.control.controller",
     "Measurement": "cosim.control.controller", "NominalPlant": "cosim.control.nominal",
     "from_spec": "cosim.trajectories",
@@ -37,6 +38,7 @@ if TYPE_CHECKING:  # what type checkers and documentation tools see
     from cosim.api.identify import Identified, identify
     from cosim.api.simulate import Result, simulate
     from cosim.api.studies import CircularTestResult, SweepResult, circular_test, sweep
+    from cosim.api.tune import Tuned, tune
     from cosim.control.controller import Controller, Measurement, Reference
     from cosim.control.nominal import NominalPlant
     from cosim.trajectories import from_spec

@@ -21,7 +21,7 @@ log = logging.getLogger("cosim")
 
 #: Modules that add their own subcommand through ``register_cli(subparsers)``.
 SUBCOMMAND_MODULES = ("cosim.cli.build_fmu", "cosim.cli.analyze", "cosim.cli.paper", "cosim.cli.check", "cosim.cli.plant",
-                      "cosim.cli.sweep", "cosim.cli.identify", "cosim.cli.circular_test")
+                      "cosim.cli.sweep", "cosim.cli.identify", "cosim.cli.circular_test", "cosim.cli.tune")
 
 
 #: Subcommands whose runs import none of SUBCOMMAND_MODULES.

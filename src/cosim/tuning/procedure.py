@@ -75,6 +75,22 @@ def knowledge_of(identified: Path, sample_time_s: float) -> tuple[design.PlantKn
                                  sample_time_s), notes
 
 
+def encoder_noise_um(identified: Path) -> float:
+    """The larger table-encoder noise at rest of the axes [um], from the ``identified.json`` beside ``identified``
+    (0 without one)."""
+    import json
+
+    path = identified.parent / "identified.json"
+    if not path.is_file():
+        return 0.0
+    try:
+        axes = json.loads(path.read_text()).get("axes", {})
+    except (OSError, ValueError):
+        return 0.0
+    values = [((a.get("table_encoder") or {}).get("noise_at_rest") or {}).get("value") for a in axes.values()]
+    return max((float(v) * 1e6 for v in values if v is not None), default=0.0)
+
+
 def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowledge, simulated: int) -> list[dict]:
     """The design choices with their reasons."""
     p = best.params
@@ -157,6 +173,7 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
     from cosim.version import __version__
 
     knowledge, notes = knowledge_of(identified, base.controller_sample_time_s or base.step_s)
+    noise_um = encoder_noise_um(identified)
     run_base = dataclasses.replace(base, identified=identified, tuned=None)
     observer, _ = design.PRESETS[preset]
     default_params = ({"dob_sensor": "motor" if knowledge.motor_encoder else "table"} if observer else {})
@@ -205,9 +222,11 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
     data.update(parameters=best.params, margins=best.margins, choices=_choices(preset, best, knowledge, simulated[0]),
                 before={"trajectory": default, "circular_test": circle_default},
                 after={"trajectory": best.simulated, "circular_test": circle_tuned})
-    if proof.relative_to_default(best.simulated, circle_tuned, default, circle_default) > 1.0:
-        data.update(written=False, reason=f"the best design that meets the margins has a larger mean contour error "
-                                          f"than the {preset} defaults in simulation (trajectory or circular test)")
+    worse = proof.worse_than_default(best.simulated, circle_tuned, default, circle_default, noise_um)
+    data["encoder_noise_um"] = noise_um
+    if worse is not None:
+        data.update(written=False, reason=f"the best design that meets the margins is worse than the {preset} "
+                                          f"defaults in simulation: {worse}")
         return TuneReport(preset, None, data, None, None, None)
     header = [f"cosim tune {__version__}: {preset} designed for {data['plant']} at "
               f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",

@@ -92,3 +92,23 @@ def relative_to_default(run: Mapping[str, Any], circle: Mapping[str, Any], defau
     if default_run.get("healthy"):
         ratios.append(float(run[key]) / float(default_run[key]))
     return max(ratios)
+
+
+def worse_than_default(run: Mapping[str, Any], circle: Mapping[str, Any], default_run: Mapping[str, Any],
+                       default_circle: Mapping[str, Any], resolution_um: float = 0.0) -> str | None:
+    """Why a design is worse than the defaults in simulation, or ``None`` if it is not: its run not healthy, its
+    circular test not completed, or a mean contour error larger than the defaults' by more than ``resolution_um``
+    (the table encoder's noise: a smaller difference is not one the measurement resolves) on the trajectory (where
+    the defaults ran healthy) or on the circular test."""
+    key = "contour_error_mean_um"
+    if not run.get("healthy"):
+        return "its run of the trajectory is not healthy"
+    if circle.get("status") != "completed" or circle.get(key) is None:
+        return "its circular test did not complete"
+    if default_run.get("healthy") and float(run[key]) > float(default_run[key]) + resolution_um:
+        return (f"its mean contour error on the trajectory, {run[key]:.4g} um, is larger than the defaults' "
+                f"{default_run[key]:.4g} um")
+    if default_circle.get(key) is not None and float(circle[key]) > float(default_circle[key]) + resolution_um:
+        return (f"its mean contour error in the circular test, {circle[key]:.4g} um, is larger than the defaults' "
+                f"{default_circle[key]:.4g} um (by more than the encoder noise, {resolution_um:.3g} um)")
+    return None
