@@ -45,7 +45,7 @@ TRANSCRIBED_FINGERPRINTS = {
     "p": "ab3b10b0e6863ef9",
     "ccc": "944da4590ecaf117",
     "ccc_dob": "1d3762e520f90bcb",
-    "2dof": "e1cf44ef5fa6cdee",
+    "2dof": "e88e6652a106ca0c",  # per-axis advance and spring feedforward: _two_dof_form declines them
 }
 
 

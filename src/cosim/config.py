@@ -18,6 +18,7 @@ CONFIG_KEYS = {
     "controller_sample_time": "controller_sample_time_s", "timeseries": "timeseries_format",
     "params": "params", "controller_params": "controller_params", "nominal": "nominal",
     "isolate": "isolate", "timeout": "timeout_s", "max_steps": "max_steps", "identified": "identified",
+    "tuned": "tuned",
 }
 
 
@@ -47,8 +48,8 @@ def parse_assignments(items: Sequence[str] | None, option: str) -> dict[str, Any
 
 #: The TOML type each RunConfig field of a config file must have.
 _CONFIG_TYPES = {
-    "fmu": str, "plant": str, "identified": str, "out": str, "input_csv": str, "controller": str, "trajectory": str,
-    "scenario": str, "timeseries_format": str, "plot": bool, "isolate": bool,
+    "fmu": str, "plant": str, "identified": str, "tuned": str, "out": str, "input_csv": str, "controller": str,
+    "trajectory": str, "scenario": str, "timeseries_format": str, "plot": bool, "isolate": bool,
     "step_s": float, "stop_time_s": float, "controller_sample_time_s": float, "timeout_s": float, "max_steps": int,
     "params": dict, "controller_params": dict, "nominal": dict,
 }
@@ -85,7 +86,7 @@ def config_fields(data: dict[str, Any], path: Path) -> dict[str, Any]:
         expected = _CONFIG_TYPES.get(field)
         if expected is not None and not _is_config_type(value, expected):
             raise ConfigError(f"{path}: {key} must be {_CONFIG_TYPE_WORDS[expected]}, got {value!r}")
-        if field in ("fmu", "plant", "out", "input_csv", "identified"):
+        if field in ("fmu", "plant", "out", "input_csv", "identified", "tuned"):
             value = (path.parent / value) if not Path(value).is_absolute() else Path(value)
         fields[field] = value
     return fields

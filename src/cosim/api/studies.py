@@ -94,8 +94,8 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
                   controller: str | type[Controller] = "ccc_dob", controller_params: Mapping[str, Any] | None = None,
                   scenario: str = "nominal", params: Mapping[str, Any] | None = None,
                   nominal: Mapping[str, Any] | None = None, identified: str | Path | None = None,
-                  radius_m: float = 0.02, centre_m: tuple[float, float] = (0.0, 0.0), feed_m_s: float = 0.05,
-                  accel_m_s2: float = 5.0, jerk_m_s3: float | str | None = None, start_angle_deg: float = 0.0,
+                  tuned: str | Path | None = None, radius_m: float = 0.02,
+                  centre_m: tuple[float, float] = (0.0, 0.0), feed_m_s: float = 0.05, accel_m_s2: float = 5.0, jerk_m_s3: float | str | None = None, start_angle_deg: float = 0.0,
                   run_in_deg: float = 360.0, revolutions: int = 1, directions: Sequence[str] = ("cw", "ccw"),
                   cyclic_period_m: float | None = None, polar_scale_um: float | None = None, step_s: float = 1e-3,
                   controller_sample_time_s: float | None = None, out: str | Path | None = None,
@@ -108,7 +108,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
 
     Parameters
     ----------
-    fmu, plant, controller, controller_params, scenario, params, nominal, identified
+    fmu, plant, controller, controller_params, scenario, params, nominal, identified, tuned
         The plant and the controller, as for :func:`cosim.simulate`.
     radius_m : float
         Radius of the programmed circle [m].
@@ -161,7 +161,8 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
     from cosim.studies.circular_test import CircularTest, run_circular_test
 
     run = run_config(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
-                     scenario=scenario, params=params, nominal=nominal, identified=identified, step_s=step_s,
+                     scenario=scenario, params=params, nominal=nominal, identified=identified, tuned=tuned,
+                     step_s=step_s,
                      controller_sample_time_s=controller_sample_time_s, plot=plot, isolate=isolate,
                      timeout_s=timeout_s, progress=progress)
     test = CircularTest(run=run, out=None if out is None else Path(out), radius_m=radius_m,
@@ -245,8 +246,8 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
           samples: int = 64, seed: int = 0, fmu: str | Path | None = None, plant: str | Path | None = None,
           controller: str = "ccc_dob", controller_params: Mapping[str, Any] | None = None,
           trajectory: str = "circle", scenario: str = "nominal", params: Mapping[str, Any] | None = None,
-          nominal: Mapping[str, Any] | None = None, step_s: float = 1e-3, stop_time_s: float | None = None,
-          workers: int | None = None, scheduler: str | None = None, keep_timeseries: bool = False,
+          nominal: Mapping[str, Any] | None = None, tuned: str | Path | None = None, step_s: float = 1e-3,
+          stop_time_s: float | None = None, workers: int | None = None, scheduler: str | None = None, keep_timeseries: bool = False,
           timeout_s: float | None = None, max_points: int | None = None, out: str | Path = "sweep-results",
           progress: bool = False, run_options: Mapping[str, Any] | None = None) -> SweepResult:
     """A grid or seeded Monte-Carlo study over parameters, run in parallel, as ``cosim sweep`` runs it.
@@ -267,7 +268,7 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         Monte-Carlo sample count.
     seed : int
         Monte-Carlo seed.
-    fmu, plant, controller, controller_params, trajectory, scenario, params, nominal, step_s, stop_time_s
+    fmu, plant, controller, controller_params, trajectory, scenario, params, nominal, tuned, step_s, stop_time_s
         The base run of every point, as for :func:`cosim.simulate` (``controller`` a preset or a ``.py`` file:
         the points run in worker processes).
     workers : int, optional
@@ -308,8 +309,8 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
     if max_points is not None and max_points < 1:
         raise ConfigError(f"max_points must be at least 1, got {max_points}")
     fields = dict(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
-                  trajectory=trajectory, scenario=scenario, params=params, nominal=nominal, step_s=step_s,
-                  stop_time_s=stop_time_s)
+                  trajectory=trajectory, scenario=scenario, params=params, nominal=nominal, tuned=tuned,
+                  step_s=step_s, stop_time_s=stop_time_s)
     base = run_config(**{**fields, **(run_options or {})})
     if grid:
         texts = ([f"{name}={_grid_text(values)}" for name, values in grid.items()] if isinstance(grid, Mapping)

@@ -40,6 +40,9 @@ def register_cli(subparsers) -> None:
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")
     p.add_argument("--controller-param", action="append", metavar="NAME=VALUE", help="controller parameter")
     p.add_argument("--nominal", action="append", metavar="NAME=VALUE", help="controller nominal model")
+    p.add_argument("--tuned", type=Path, metavar="FILE",
+                   help="tuned.toml of `cosim tune`: its preset, tuned parameters and identified model "
+                        "(--controller-param overrides a parameter)")
     p.add_argument("--out", type=Path, default=Path("results/circular-test"), help="output folder (default %(default)s)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.add_argument("--isolate", action="store_true", help="run the FMU in a separate process")
@@ -63,7 +66,8 @@ def _cmd_circular_test(args: argparse.Namespace) -> int:
         fmu=args.fmu, plant=args.plant, controller=args.controller, scenario=args.scenario, step_s=args.step_s,
         controller_sample_time_s=args.controller_sample_time_s, params=parse_assignments(args.param, "--param"),
         controller_params=parse_assignments(args.controller_param, "--controller-param"),
-        nominal=parse_assignments(args.nominal, "--nominal"), plot=not args.no_plot, isolate=args.isolate,
+        nominal=parse_assignments(args.nominal, "--nominal"), tuned=args.tuned, plot=not args.no_plot,
+        isolate=args.isolate,
         timeout_s=args.timeout_s, out=args.out, radius_m=args.radius_mm * 1e-3, centre_m=centre,
         feed_m_s=args.feed_mm_s * 1e-3, accel_m_s2=args.accel, jerk_m_s3=_jerk(args.jerk),
         start_angle_deg=args.start_angle_deg, run_in_deg=args.run_in_deg, revolutions=args.revolutions,

@@ -39,6 +39,9 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--identified", type=Path, metavar="FILE",
                    help="identified.toml of `cosim identify`: the controller's nominal model and mechanics "
                         "(instead of the canonical model or the plant file's [nominal]; --nominal applies on top)")
+    p.add_argument("--tuned", type=Path, metavar="FILE",
+                   help="tuned.toml of `cosim tune`: its preset, tuned parameters and identified model "
+                        "(--controller-param overrides a parameter; not with --identified)")
     p.add_argument("--input", type=Path, dest="input_csv", help="open-loop inputs, FMI Cross-Check CSV layout")
     p.add_argument("--out", type=Path, help="result directory (default results)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
@@ -62,7 +65,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
     for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s",
                  "controller_sample_time_s", "input_csv", "out", "timeseries_format", "timeout_s", "max_steps",
-                 "identified"):
+                 "identified", "tuned"):
         value = getattr(args, name)
         if value is not None:
             fields[name] = value

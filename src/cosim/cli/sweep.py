@@ -36,6 +36,9 @@ def register_cli(subparsers) -> None:
     p.add_argument("--controller-param", action="append", metavar="NAME=VALUE", help="fixed controller parameter")
     p.add_argument("--nominal", action="append", metavar="NAME=VALUE",
                    help="fixed controller nominal model or [mechanics] value")
+    p.add_argument("--tuned", type=Path, metavar="FILE",
+                   help="tuned.toml of `cosim tune`: its preset, tuned parameters and identified model "
+                        "(--controller-param and controller.NAME grid axes override its parameters)")
     p.add_argument("--grid", action="append", metavar="NAME=VALUES", default=[],
                    help="a grid axis: NAME=v1,v2,... or NAME=start:stop:count (repeatable)")
     p.add_argument("--random", action="append", metavar="NAME=DIST", default=[],
@@ -60,7 +63,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from cosim.config import choose_plant, load_config, parse_assignments
 
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
-    for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s"):
+    for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s", "tuned"):
         if getattr(args, name) is not None:
             fields[name] = getattr(args, name)
     choose_plant(fields, args.fmu, args.plant)

@@ -160,6 +160,23 @@ def advance_refinements(preset: str, best: Candidate, knowledge: PlantKnowledge)
 Simulator = Callable[[Mapping[str, Any]], dict[str, Any]]
 
 
+def checked_grid(preset: str, knowledge: PlantKnowledge) -> list[Candidate]:
+    """The candidates of :func:`candidate_grid` with their margins, each design family (all but the bandwidth)
+    checked from the lowest bandwidth up to the first that misses the margins (higher ones are left out)."""
+    families: dict[tuple, list[Candidate]] = {}
+    for params in candidate_grid(preset, knowledge):
+        key = tuple(sorted((k, v) for k, v in params.items() if k != "bandwidth_rad_s"))
+        families.setdefault(key, []).append(Candidate(params))
+    checked = []
+    for family in families.values():
+        for c in sorted(family, key=lambda c: c.params["bandwidth_rad_s"]):
+            c.margins = check_margins(preset, c.params, knowledge)
+            checked.append(c)
+            if not c.meets_margins:
+                break
+    return checked
+
+
 def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
            progress: Callable[[str], None] = lambda text: None) -> tuple[Candidate | None, list[Candidate]]:
     """Design ``preset`` for the plant: every candidate checked against the margins; simulated, the fastest design
@@ -175,9 +192,7 @@ def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
         The best design that meets the margins and simulated healthy (``None``: none did), and every candidate
         tried, with its margins and, where run, its figures.
     """
-    grid = [Candidate(p) for p in candidate_grid(preset, knowledge)]
-    for c in grid:
-        c.margins = check_margins(preset, c.params, knowledge)
+    grid = checked_grid(preset, knowledge)
     default_ratio = [c for c in grid if c.params.get("ccc_gain_ratio", 1.0) == 1.0]
     first = [sharpen_bandwidth(preset, c, knowledge) for c in fastest(default_ratio, _observer_key)]
     progress(f"{sum(c.meets_margins for c in grid)} of {len(grid)} designs meet the margins; simulating the "

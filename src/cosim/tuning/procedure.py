@@ -16,7 +16,7 @@ from cosim.tuning import design, proof
 from cosim.tuning.margins import CRITERIA
 
 #: Designs best on the trajectory that the circular test decides between.
-FINALISTS = 5
+FINALISTS = 3
 #: What ``cosim tune`` writes into its folder (besides ``identification/`` and ``proof/``).
 OUTPUT_FILES = ("tuned.toml", "tuned.json", "loop_shapes.png")
 
@@ -211,13 +211,12 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
                        key=lambda c: c.score)[:FINALISTS]
     progress(f"best on the trajectory {best.score:.4g} um mean contour error (defaults: "
              f"{default.get('contour_error_mean_um')}); circular tests of the defaults and {len(finalists)} designs")
-    circle_default = proof.circular_test_figures(run_base, preset, {}, None)
+    circle_default = proof.circular_test_figures(run_base, preset, {}, work / "proof" / "default" if write else None)
     circles = [proof.circular_test_figures(run_base, preset, c.params, None) for c in finalists]
     best, circle_tuned = min(zip(finalists, circles),
                              key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
                                                                         circle_default))
-    if write:  # the polar plots of the two written
-        circle_default = proof.circular_test_figures(run_base, preset, {}, work / "proof" / "default")
+    if write:  # its polar plots
         circle_tuned = proof.circular_test_figures(run_base, preset, best.params, work / "proof" / "tuned")
     data.update(parameters=best.params, margins=best.margins, choices=_choices(preset, best, knowledge, simulated[0]),
                 before={"trajectory": default, "circular_test": circle_default},
