@@ -50,6 +50,7 @@ nav:
       - Controllers: controllers.md
       - The plant model: plant.md
       - Identifying a plant: identify.md
+      - Tuning the controller: tune.md
       - Run health: run-health.md
       - Circular test: circular-test.md
       - Building FMUs: building-fmus.md

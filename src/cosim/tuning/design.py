@@ -30,8 +30,8 @@ from cosim.tuning.model import AxisModel
 BANDWIDTHS_RAD_S = tuple(float(v) for v in np.round(np.geomspace(10.0, 80.0, 10), 1))
 #: Observer time constants tried [s] (2-20 ms).
 TAUS_S = (0.002, 0.0025, 0.003, 0.004, 0.005, 0.006, 0.008, 0.010, 0.012, 0.015, 0.020)
-#: Q-filter shapes tried, (order N, relative degree r) of eq. 10: the preset's (4, 2) and two with more phase.
-Q_SHAPES = ((4, 2), (3, 2), (3, 3))
+#: Q-filter shapes tried, (order N, relative degree r) of eq. 10: the preset's (4, 2) and three with less phase lag.
+Q_SHAPES = ((4, 2), (3, 2), (3, 3), (2, 2))
 #: CCC gain ratios tried (``Gp = ratio Kp``; 1 is the presets' default).
 CCC_RATIOS = (0.5, 1.0, 2.0, 4.0)
 #: Presets the tuner designs, and whether they have an observer and a feedforward.
