@@ -256,3 +256,17 @@ def test_cosim_tune_exits_non_zero_with_the_reason_when_nothing_meets_the_margin
     assert "no design meets the margins" in err and "phase margin" in err
     assert not (tmp_path / "t" / "tuned.toml").exists()
     assert json.loads((tmp_path / "t" / "tuned.json").read_text())["written"] is False
+
+
+def test_a_check_case_runs_its_tuned_file(tmp_path, lab, tuned, capsys):
+    _, plants = lab
+    plant, _ = plants["screw"]
+    result, out = tuned["screw"]
+    limit_mm = 1.5 * result.after["trajectory"]["contour_error_mean_um"] * 1e-3
+    case = tmp_path / "cases" / "tuned_screw.toml"
+    case.parent.mkdir()
+    case.write_text(f'description = "the tuned soft screw"\nplant = "{plant}"\ntuned = "{out / "tuned.toml"}"\n'
+                    f'trajectory = "circle"\n\n[limits]\ncontour_error_mean_mm = {{ max = {limit_mm!r} }}\n')
+    assert main(["check", str(case.parent), "--out", str(tmp_path / "check")]) == 0
+    summary = json.loads(next((tmp_path / "check").rglob("summary.json")).read_text())
+    assert summary["tuned"]["parameters"] == result.parameters
