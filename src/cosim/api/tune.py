@@ -83,9 +83,10 @@ def summary_text(data: Mapping[str, Any]) -> str:
         part = data.get(label)
         if part:
             run, circle = part["trajectory"], part["circular_test"]
+            why = "; ".join(run.get("health_warnings") or [str(run.get("status"))])
             lines.append(f"  {label:6s}: trajectory {_um(run.get('contour_error_mean_um'))} mean / "
                          f"{_um(run.get('contour_error_max_um'))} max contour error"
-                         f"{'' if run.get('healthy') else ' (not healthy: ' + '; '.join(run.get('health_warnings') or [str(run.get('status'))]) + ')'}"
+                         f"{'' if run.get('healthy') else f' (not healthy: {why})'}"
                          f"; circular test {_um(circle.get('contour_error_mean_um'))} mean, G(b) "
                          f"{_um(circle.get('bidirectional_circular_deviation_um'))}")
     lines.append(f"  {'written' if data.get('written') else 'NOT written'}: {data.get('reason', '')}")

@@ -97,8 +97,9 @@ def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowled
     observer, feedforward = design.PRESETS[preset]
     out = [{"parameter": "bandwidth_rad_s", "value": p["bandwidth_rad_s"],
             "reason": f"the highest of {len(design.BANDWIDTHS_RAD_S)} bandwidths (10-80 rad/s) whose loops meet the "
-                      f"margins on both axes with this observer; best mean contour error of the {simulated} designs "
-                      "simulated. One bandwidth for both axes, each axis's gain from its own identified mass: X and "
+                      f"margins on both axes with this observer, bisected up to them; of the {simulated} designs "
+                      "simulated, the one the proof kept (its worse mean contour error relative to the defaults' "
+                      "smallest). One bandwidth for both axes, each axis's gain from its own identified mass: X and "
                       "Y get the same nominal servo lag"}]
     if observer:
         key = "tau_motor_s" if p["dob_sensor"] == "motor" else "tau_s"
