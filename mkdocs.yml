@@ -53,6 +53,7 @@ nav:
       - Vendor systems: vendor.md
       - The plant model: plant.md
       - Identifying a plant: identify.md
+      - Tuning the controller: tune.md
       - Run health: run-health.md
       - Circular test: circular-test.md
       - Sweeps: sweep.md

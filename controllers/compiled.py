@@ -45,7 +45,7 @@ TRANSCRIBED_FINGERPRINTS = {
     "p": "ab3b10b0e6863ef9",
     "ccc": "944da4590ecaf117",
     "ccc_dob": "1d3762e520f90bcb",
-    "2dof": "e1cf44ef5fa6cdee",
+    "2dof": "e88e6652a106ca0c",  # per-axis advance and spring feedforward: _two_dof_form declines them
 }
 
 
@@ -234,6 +234,10 @@ def _friction_constants(term) -> tuple[float, float, float, float, float] | None
 def _two_dof_form(c: TwoDof) -> CompiledForm | None:
     if c.dob_x is None and c.dob_motor_x is None:
         return None
+    if c.ff_advance_steps_x != c.ff_advance_steps or c.ff_advance_steps_y != c.ff_advance_steps:
+        return None  # the compiled loop has one advance for both axes
+    if c._spring_on:
+        return None  # and no spring feedforward
     motion = 1.0 if c.deflection_ff else 0.0
     axes = []
     for axis in ("x", "y"):
