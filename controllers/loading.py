@@ -3,7 +3,10 @@ subclass, built with its keyword parameters; its failures as cosim's errors."""
 
 from __future__ import annotations
 
+import difflib
 import importlib.util
+import inspect
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -34,12 +37,14 @@ def load_controller_class(spec: str | type[Controller]) -> type[Controller]:
                               "it from cosim.Controller and implement update() and reset()")
         return spec
 
-    if spec in PRESETS:
-        return PRESETS[spec]
+    preset = PRESETS.get(spec, PRESETS.get(str(spec).strip().lower()))
+    if preset is not None:
+        return preset
     path = Path(spec)
     if path.suffix != ".py":
         names = ", ".join(sorted(PRESETS))
-        raise ConfigError(f"unknown controller {spec!r}: use one of {names}, 'none', or a path to a .py file")
+        raise ConfigError(f"unknown controller {spec!r}{_nearest(str(spec).lower(), PRESETS)}: use one of {names}, "
+                          "'none', or a path to a .py file")
     problem = not_a_regular_file(path)
     if problem:
         raise ConfigError(f"controller file {spec} {problem}")
@@ -80,7 +85,7 @@ def make_controller(spec: str | type[Controller], sample_time_s: float, nominal:
     except CosimError:
         raise
     except TypeError as exc:
-        raise ConfigError(f"controller {spec!r}: {exc}") from exc
+        raise ConfigError(f"controller {spec!r}: {_parameter_problem(cls, exc)}") from exc
     except (ValueError, ArithmeticError) as exc:  # a parameter value the design cannot use
         raise ConfigError(f"controller {spec!r} cannot be designed for a sample time of {sample_time_s:g} s with "
                           f"these parameters ({_listed(params)}): {type(exc).__name__}: {exc}; choose values in "
@@ -118,6 +123,44 @@ def check_signal_names(controller: Controller, spec: str) -> None:
         if not name.isprintable():
             raise ConfigError(f"controller {spec!r}: signal name {name!r} holds a line break or control character; "
                               "use letters, digits and _")
+
+
+def keyword_parameters(cls: type[Controller]) -> list[str]:
+    """The keyword parameters of ``cls``'s constructor, those its bases take through ``**kwargs`` included."""
+    names: list[str] = []
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        try:
+            signature = inspect.signature(init)
+        except (TypeError, ValueError):
+            break
+        parameters = list(signature.parameters.values())[3:]  # self, sample_time_s, nominal
+        names += [p.name for p in parameters if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+                  and p.name not in names]
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            break
+    return names
+
+
+def _parameter_problem(cls: type[Controller], exc: TypeError) -> str:
+    """The constructor's TypeError in the user's words: the parameter not known, its nearest names, the list."""
+    match = re.search(r"unexpected keyword argument '([^']+)'", str(exc))
+    known = keyword_parameters(cls)
+    if match is None or not known:
+        return str(exc)
+    name = match.group(1)
+    return (f"no parameter named {name!r} (--controller-param {name}=...){_nearest(name, known)}. Its "
+            f"parameters: {', '.join(known)}")
+
+
+def _nearest(name: str, known) -> str:
+    """`` (did you mean 'x'?)`` for the names in ``known`` closest to ``name``, else an empty string."""
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+    if not close:
+        return ""
+    return " (did you mean " + " or ".join(repr(c) for c in close) + "?)"
 
 
 def _listed(params: Mapping[str, Any] | None) -> str:

@@ -113,5 +113,7 @@ def test_a_missing_file_fails_before_anything_is_sent(cluster, tmp_path, monkeyp
     address, _ = cluster
     monkeypatch.chdir(tmp_path)
     assert main(["sweep", "--fmu", "nowhere.fmu", "--grid", "J_scale=1.0", "--scheduler", address,
-                 "--out", "s"]) == 2
-    assert "nowhere.fmu, which does not exist on this machine" in capsys.readouterr().err
+                 "--out", "s"]) == 3  # as `cosim run --fmu nowhere.fmu`: the up-front check runs the base point
+    err = capsys.readouterr().err
+    assert "the sweep was not started" in err and "nowhere.fmu does not exist" in err
+    assert not (tmp_path / "s").exists()

@@ -299,10 +299,14 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         Bad names, values or options (before any point runs).
     """
     from cosim.studies.sweep import grid_points, monte_carlo_points, parse_axis, parse_distribution
+    from cosim.studies.sweep.points import check_points, plant_model
     from cosim.studies.sweep.study import sweep as run_sweep
 
     if grid and random:
         raise ConfigError("give grid={name: values} or random={name: distribution}, not both")
+    if not grid and not random:
+        raise ConfigError("the sweep varies nothing: give --grid NAME=VALUES (grid=) or --random NAME=DIST "
+                          "(random=); without them every point is the same run, which `cosim run` makes once")
     if workers is not None and workers < 1:
         raise ConfigError(f"workers must be at least 1, got {workers}")
     if max_points is not None and max_points < 1:
@@ -319,6 +323,7 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         texts = ([f"{name}={text}" for name, text in random.items()] if isinstance(random, Mapping)
                  else list(random or ()))
         points = monte_carlo_points([parse_distribution(text) for text in texts], samples, seed, max_points)
+    check_points(base, points, plant_model(base.plant) if base.plant is not None else None)
     rows = run_sweep(base, points, Path(out), workers=workers, scheduler=scheduler, keep_timeseries=keep_timeseries,
                      progress=progress, timeout_s=timeout_s)
     return SweepResult(rows=rows, out=Path(out))

@@ -81,8 +81,10 @@ class FmuArchive:
     # -- checks ----------------------------------------------------------------------------------
     def _check_file(self) -> None:
         if not self.path.exists():
-            raise FmuFileError(f"FMU file {self.path} does not exist. Check the path, or build the bundled "
-                               "plant with `cosim build-fmu`.")
+            source = self.path.with_suffix("")
+            build = (f", or build it from its model folder with `cosim build-fmu {source}`"
+                     if (source / "modelDescription.xml").is_file() else "")
+            raise FmuFileError(f"FMU file {self.path} does not exist. Check the path{build}.")
         if self.path.is_dir():
             raise FmuFileError(f"{self.path} is a folder, not an FMU file: pass the .fmu archive itself.")
         problem = not_a_regular_file(self.path)

@@ -62,6 +62,18 @@ def steps_in(duration_s: float, step_s: float, what: str = "stop time") -> int:
     return int(n)
 
 
+def controller_period_steps(sample_time_s: float, step_s: float) -> int:
+    """Communication steps per controller sample; :class:`ConfigError` unless ``sample_time_s`` is a whole
+    multiple (at least 1) of ``step_s``."""
+    ratio = sample_time_s / step_s
+    steps = round(ratio) if math.isfinite(ratio) else 0
+    if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
+        raise ConfigError(f"the controller's sample time (--controller-sample-time) {sample_time_s!r} s must be a "
+                          f"whole multiple of the communication step (--step) {step_s!r} s, e.g. "
+                          f"{max(1, steps) * step_s:.9g} s")
+    return steps
+
+
 class Master:
     """Fixed-step co-simulation of one plant with an optional controller.
 
@@ -108,11 +120,7 @@ class Master:
         if controller is not None:
             if trajectory is None:
                 raise ConfigError("a closed-loop run needs a trajectory")
-            ratio = controller.sample_time_s / self.step_s
-            self.controller_period_steps = round(ratio)
-            if self.controller_period_steps < 1 or abs(ratio - self.controller_period_steps) > 1e-9 * ratio:
-                raise ConfigError(f"the controller's sample time {controller.sample_time_s!r} s must be a whole "
-                                  f"multiple of the communication step {self.step_s!r} s")
+            self.controller_period_steps = controller_period_steps(controller.sample_time_s, self.step_s)
         self._layout()
 
     # -- the record block ----------------------------------------------------------------------

@@ -20,7 +20,7 @@ from cosim.controllers.loading import controller_label, controller_parameters, m
 from cosim.errors import UNHEALTHY_STATUSES, ConfigError, CosimError, FmuCrash, OutputError, UnhealthyRun
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
-from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
+from cosim.master.algorithm import Master, RunOutcome, SignalMap, controller_period_steps, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.bundled_files import bundled_fmu
 from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, MemoryRecorder,
@@ -210,16 +210,7 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
         ``config.out`` (:class:`cosim.errors.OutputError`). Failures during the run are reported in
         the returned :class:`RunReport` with the results so far on disk.
     """
-    if not (math.isfinite(config.step_s) and config.step_s > 0):
-        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
-    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
-        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
-    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
-        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
-    _sample_time_s(config)
-    if config.timeout_s is not None and not config.isolate:
-        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
-                          "own process")
+    check_options(config)
     scenario = get_scenario(config.scenario).without(config.params)
     if config.out is None:
         return _run_in_memory(config, scenario, cache)
@@ -246,6 +237,24 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
             folder.commit()
     report.config, report.out = config, Path(config.out)
     return report
+
+
+def check_options(config: RunConfig) -> None:
+    """Refuse options that no run can use (:class:`ConfigError`), before anything is opened or written."""
+    if not (math.isfinite(config.step_s) and config.step_s > 0):
+        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
+    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
+    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
+        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
+    if config.stop_time_s is not None and not (isinstance(config.stop_time_s, (int, float))
+                                               and math.isfinite(config.stop_time_s) and config.stop_time_s > 0):
+        raise ConfigError(f"--stop-time must be a positive number of seconds, got {config.stop_time_s!r}; leave it "
+                          "out to run one pass of the trajectory")
+    _sample_time_s(config)
+    if config.timeout_s is not None and not config.isolate:
+        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
+                          "own process")
 
 
 def _run_in_memory(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport:
@@ -378,6 +387,7 @@ def _sample_time_s(config: RunConfig) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ConfigError(f"--controller-sample-time must be a positive number of seconds (a whole multiple of "
                           f"--step), got {value!r}; leave it out to sample at every step")
+    controller_period_steps(float(value), config.step_s)
     return float(value)
 
 

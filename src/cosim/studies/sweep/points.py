@@ -193,3 +193,44 @@ def plant_model(path: Path) -> PlantModel:
             except ConfigError as exc:
                 refused[key] = str(exc).removeprefix(f"--param {key}: ")
         return PlantModel(description.nominal, routes, Path(path), refused)
+
+
+def check_points(base: "RunConfig", points: list[dict[str, Any]], plant_model: "PlantModel | None" = None) -> None:
+    """Refuse a sweep whose base run or any swept name or value cannot run, before any point runs.
+
+    The first point, and each other value of each swept name on it, is set up as its run would be and stepped
+    once in memory (the FMU, its parameters, the controller and its parameters, the trajectory, the scenario).
+
+    Raises
+    ------
+    CosimError
+        Of the first probe that fails, its message naming the swept value (``--grid NAME=VALUE: ...``).
+    """
+    from cosim.errors import CosimError
+    from cosim.master.runner import PlantCache, check_options, run
+
+    check_options(base)
+    if not points:
+        return
+    first = points[0]
+    probes = [dict(first)]
+    seen = {(name, repr(value)) for name, value in first.items()}
+    for point in points[1:]:
+        for name, value in point.items():
+            if (name, repr(value)) not in seen:
+                seen.add((name, repr(value)))
+                probes.append({**first, name: value})
+    cache = PlantCache()
+    try:
+        for probe in probes:
+            changed = [name for name in probe if name not in first or probe[name] is not first[name]]
+            try:
+                config = dataclasses.replace(apply_point(base, probe, Path("."), plant_model), out=None,
+                                             stop_time_s=base.step_s, isolate=False, timeout_s=None)
+                run(config, cache)
+            except CosimError as exc:
+                where = (f"the point with {changed[0]}={probe[changed[0]]!r}" if changed else
+                         f"its first point ({', '.join(f'{name}={value!r}' for name, value in first.items())})")
+                raise type(exc)(f"the sweep was not started: {where} cannot run: {exc}") from exc
+    finally:
+        cache.close()
