@@ -87,9 +87,10 @@ def make_controller(spec: str | type[Controller], sample_time_s: float, nominal:
     except TypeError as exc:
         raise ConfigError(f"controller {spec!r}: {_parameter_problem(cls, exc)}") from exc
     except (ValueError, ArithmeticError) as exc:  # a parameter value the design cannot use
-        raise ConfigError(f"controller {spec!r} cannot be designed for a sample time of {sample_time_s:g} s with "
-                          f"these parameters ({_listed(params)}): {type(exc).__name__}: {exc}; choose values in "
-                          "the range the controller documents") from exc
+        model = ", ".join(f"{q}_{a} {getattr(getattr(nominal, a), q):.4g}" for a in "xy" for q in "JB")
+        raise ConfigError(f"controller {spec!r} cannot be designed for a sample time of {sample_time_s:g} s, the "
+                          f"nominal model ({model}) and these parameters ({_listed(params)}): {type(exc).__name__}: "
+                          f"{exc}; choose values in the range the controller documents") from exc
     except (Exception, SystemExit) as exc:  # the controller's own code
         raise ControllerError(f"controller {spec!r} failed in __init__: {_failure(exc)}") from exc
     check_signal_names(controller, spec)

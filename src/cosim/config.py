@@ -26,11 +26,17 @@ def parse_value(text: str) -> Any:
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
         return lowered == "true"
+    from cosim.values import integer_problem
+
     for kind in (int, float):
         try:
-            return kind(text)
+            number = kind(text)
         except ValueError:
-            pass
+            continue
+        problem = integer_problem(number) if kind is int else None
+        if problem:
+            raise ConfigError(problem)
+        return number
     return text
 
 
@@ -41,7 +47,10 @@ def parse_assignments(items: Sequence[str] | None, option: str) -> dict[str, Any
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise ConfigError(f"{option} expects NAME=VALUE, got {item!r}")
-        values[name.strip()] = parse_value(value.strip())
+        try:
+            values[name.strip()] = parse_value(value.strip())
+        except ConfigError as exc:
+            raise ConfigError(f"{option} {name.strip()}: {exc}") from None
     return values
 
 

@@ -110,9 +110,43 @@ def parse_toml(text: str, path: "str | os.PathLike[str]", what: str) -> dict[str
     except ModuleNotFoundError:  # Python < 3.11
         import tomli as tomllib
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from exc
     except RecursionError:
         raise ConfigError(f"{what} {path}: arrays or tables nested too deeply to read; a configuration needs "
                           "only a few levels") from None
+    problem = _integer_out_of_range(data)
+    if problem:
+        raise ConfigError(f"{what} {path}: {problem}")
+    return data
+
+
+#: The integers TOML holds losslessly (64-bit signed); larger ones are refused, as the TOML specification asks.
+INT64_RANGE = (-2 ** 63, 2 ** 63 - 1)
+
+
+def integer_problem(value: int) -> str | None:
+    """Why ``value`` is not a usable integer (beyond 64 bits), or None."""
+    if INT64_RANGE[0] <= value <= INT64_RANGE[1]:
+        return None
+    digits = str(abs(value))
+    shown = digits if len(digits) <= 24 else f"{digits[:12]}...{digits[-4:]}"
+    return (f"{'-' if value < 0 else ''}{shown} ({len(digits)} digits) is an integer beyond 64 bits (about "
+            "9.2e18); give the value in range, as a float if need be (e.g. 1.5e20)")
+
+
+def _integer_out_of_range(data: Any, key: str = "") -> str | None:
+    """The first integer of a parsed TOML document beyond 64 bits, as ``key: why``; None if there is none."""
+    if isinstance(data, bool):
+        return None
+    if isinstance(data, int):
+        problem = integer_problem(data)
+        return f"{key or 'a value'}: {problem}" if problem else None
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
+    for name, value in items:
+        found = _integer_out_of_range(value, f"{key}.{name}" if key and isinstance(name, str) else
+                                      f"{key}[{name}]" if key else str(name))
+        if found:
+            return found
+    return None

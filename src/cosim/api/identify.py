@@ -66,7 +66,7 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
              axes: str | tuple[str, ...] = ("x", "y"), travel_m: float = 0.1, step_s: float = 1e-3,
              excitation_fraction: float | None = None, jog_accel_m_s2: float | None = None,
              loop_bandwidth_Hz: float = 8.0, out: str | Path | None = None,
-             plot: bool = True) -> Identified:
+             plot: bool = True, max_steps: int | None = None) -> Identified:
     """Measure a plant's nominal model, friction, first resonance and encoder, as ``cosim identify`` does.
 
     Parameters
@@ -97,6 +97,8 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         ``None``: nothing is written (:meth:`Identified.save` writes the TOML later).
     plot : bool
         With ``out``: write the PNG plots.
+    max_steps : int, optional
+        Allow an axis's experiment of more than 10^6 communication steps (up to this many).
 
     Returns
     -------
@@ -122,7 +124,8 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
 
         fmu = bundled_fmu()
     names = tuple(a.strip() for a in axes.split(",") if a.strip()) if isinstance(axes, str) else tuple(axes)
-    settings = ExperimentSettings(travel_m=travel_m, step_s=step_s, excitation_fraction=excitation_fraction,
+    settings = ExperimentSettings(travel_m=travel_m, step_s=step_s, max_steps=max_steps,
+                                  excitation_fraction=excitation_fraction,
                                   jog_accel_m_s2=jog_accel_m_s2, loop_bandwidth_Hz=loop_bandwidth_Hz)
     params, prior = dict(params or {}), dict(nominal or {})
     opener = fmu_source(Path(fmu), params, prior) if fmu is not None else plant_file_source(Path(plant), params,

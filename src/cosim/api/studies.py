@@ -100,7 +100,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
                   cyclic_period_m: float | None = None, polar_scale_um: float | None = None, step_s: float = 1e-3,
                   controller_sample_time_s: float | None = None, out: str | Path | None = None,
                   plot: bool = True, isolate: bool = False, timeout_s: float | None = None,
-                  progress: bool = False) -> CircularTestResult:
+                  progress: bool = False, max_steps: int | None = None) -> CircularTestResult:
     """The ISO 230-4 circular test with ballbar diagnostics, as ``cosim circular-test`` runs it.
 
     Each direction is one closed-loop run of the circle: at rest at the start point, the feed ramps up, a
@@ -146,7 +146,9 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
     timeout_s : float, optional
         With ``isolate``: wall-clock limit of each run [s].
     progress : bool
-        Draw each run's progress bar on standard error (on a terminal, for runs longer than 2 s).
+        Draw the test's progress bar on standard error (on a terminal, for tests longer than 2 s).
+    max_steps : int, optional
+        Allow a test of more than 10^7 communication steps, all directions together (up to this many).
 
     Returns
     -------
@@ -163,7 +165,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
     run = run_config(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
                      scenario=scenario, params=params, nominal=nominal, identified=identified, step_s=step_s,
                      controller_sample_time_s=controller_sample_time_s, plot=plot, isolate=isolate,
-                     timeout_s=timeout_s, progress=progress)
+                     timeout_s=timeout_s, progress=progress, max_steps=max_steps)
     test = CircularTest(run=run, out=None if out is None else Path(out), radius_m=radius_m,
                         centre_m=(float(centre_m[0]), float(centre_m[1])), feed_m_s=feed_m_s, accel_m_s2=accel_m_s2,
                         jerk_m_s3=jerk_m_s3, start_angle_deg=start_angle_deg, run_in_deg=run_in_deg,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from cosim.errors import ConfigError
@@ -45,6 +46,8 @@ def register_cli(subparsers) -> None:
     p.add_argument("--isolate", action="store_true", help="run the FMU in a separate process")
     p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS", help="with --isolate: wall-clock "
                                                                                       "limit of each run")
+    p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
+                   help="allow a test of more than 10^7 communication steps, all directions together (up to N)")
     p.set_defaults(func=_cmd_circular_test)
 
 
@@ -69,10 +72,10 @@ def _cmd_circular_test(args: argparse.Namespace) -> int:
         start_angle_deg=args.start_angle_deg, run_in_deg=args.run_in_deg, revolutions=args.revolutions,
         directions=tuple(d.strip().lower() for d in args.directions.split(",") if d.strip()),
         cyclic_period_m=None if args.cyclic_period_mm is None else args.cyclic_period_mm * 1e-3,
-        polar_scale_um=args.polar_scale_um, progress=True)
+        polar_scale_um=args.polar_scale_um, progress=True, max_steps=args.max_steps)
     print(result.table())
     if result.exit_code != 0:
-        print(f"cosim: error: {result.error}; the runs so far are in {result.out}")
+        print(f"cosim: error: {result.error}; the runs so far are in {result.out}", file=sys.stderr)
     else:
         print(f"-> {result.out / 'circular_test.json'}")
     return result.exit_code

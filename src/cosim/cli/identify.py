@@ -19,7 +19,8 @@ def _handler(args: argparse.Namespace) -> int:
                           nominal=parse_assignments(args.nominal, "--nominal"), axes=args.axes,
                           travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
                           jog_accel_m_s2=args.jog_accel,
-                          loop_bandwidth_Hz=args.loop_bandwidth, out=args.out, plot=not args.no_plot)
+                          loop_bandwidth_Hz=args.loop_bandwidth, out=args.out, plot=not args.no_plot,
+                          max_steps=args.max_steps)
     print(identified.text, end="")
     return 0
 
@@ -51,6 +52,8 @@ def register_cli(subparsers: Any) -> None:
                         "at most 2)")
     p.add_argument("--loop-bandwidth", type=float, default=8.0, metavar="HZ",
                    help="bandwidth of the experiment's position loop [Hz] (default 8)")
+    p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
+                   help="allow an axis's experiment of more than 10^6 communication steps (up to N)")
     p.add_argument("--out", type=Path, default=Path("results/identify"), help="output folder (default %(default)s)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.set_defaults(func=_handler)

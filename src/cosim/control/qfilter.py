@@ -139,9 +139,15 @@ def _discretise_tustin(num: tuple[float, ...], den: tuple[float, ...], sample_ti
     den_n = den[::-1] * w0 ** np.arange(order + 1)
     num_n = num[::-1] * w0 ** np.arange(len(num))
     c = 2.0 / (w0 * sample_time_s)
-    num_z = _bilinear_terms(num_n, order, c)
-    den_z = _bilinear_terms(den_n, order, c)
-    return num_z / den_z[0], den_z / den_z[0]
+    with np.errstate(all="ignore"):
+        num_z = _bilinear_terms(num_n, order, c)
+        den_z = _bilinear_terms(den_n, order, c)
+        num_z, den_z = num_z / den_z[0], den_z / den_z[0]
+    if not (np.all(np.isfinite(num_z)) and np.all(np.isfinite(den_z))):
+        raise ValueError(f"the discrete filter's coefficients overflow at a sample time of {sample_time_s:g} s "
+                         f"(corner frequency {w0:.3g} rad/s): the model's numbers or the sample time are out of any "
+                         "physical range")
+    return num_z, den_z
 
 
 def _bilinear_terms(ascending: np.ndarray, order: int, c: float) -> np.ndarray:

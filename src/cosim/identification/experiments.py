@@ -25,6 +25,10 @@ from cosim.trajectories.base import ReferenceSamples, Trajectory
 
 
 #: The command-line option of each setting, for the messages.
+#: The most communication steps one axis's experiment takes without ``--max-steps`` (the default experiment
+#: takes about 10 000; 10^6 is about 20 minutes of simulated time at 1 ms, held in memory until it is written).
+MAX_STEPS_PER_AXIS = 1_000_000
+
 OPTIONS = {"travel_m": "--travel", "step_s": "--step", "jog_accel_m_s2": "--jog-accel",
            "excitation_fraction": "--excitation", "loop_bandwidth_Hz": "--loop-bandwidth"}
 
@@ -68,6 +72,8 @@ class ExperimentSettings:
         RMS acceleration of the multisine on the prior model when ``excitation_fraction`` is ``None`` [m/s^2].
     loop_bandwidth_Hz : float
         Bandwidth of the experiment's position loop, designed from the prior nominal model [Hz].
+    max_steps : int or None
+        Allow an axis's experiment of more than :data:`MAX_STEPS_PER_AXIS` communication steps (up to this many).
     """
 
     travel_m: float = 0.1
@@ -85,6 +91,7 @@ class ExperimentSettings:
     excitation_fraction: float | None = None
     excitation_accel_m_s2: float = 0.05
     loop_bandwidth_Hz: float = 8.0
+    max_steps: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("travel_m", "step_s", "jog_accel_m_s2", "jog_settle_m", "jog_window_m", "min_window_s",
@@ -98,6 +105,10 @@ class ExperimentSettings:
                 raise ConfigError(f"{where} must be a positive number, got {value!r}")
         if self.rest_s < 0:
             raise ConfigError(f"identification setting rest_s must be >= 0, got {self.rest_s!r}")
+        if self.frf_band_Hz()[1] <= self.frf_f_min_Hz:
+            raise ConfigError(f"--step {self.step_s:g} s is too long for the multisine, which excites "
+                              f"{self.frf_f_min_Hz:g} Hz and up: its Nyquist frequency {self.nyquist_Hz:.3g} Hz must "
+                              f"lie above that; give a step below {0.4 / self.frf_f_min_Hz:.3g} s (default 0.001)")
         if self.excitation_fraction is not None and self.excitation_fraction > 0.5:
             raise ConfigError(f"--excitation {self.excitation_fraction:g}: the excitation must stay within half the "
                               "command limit (at most 0.5)")
@@ -197,13 +208,16 @@ class ExperimentProfile(Trajectory):
 
     name = "identification"
 
-    def __init__(self, axis: str, start_point_m: tuple[float, float], accel_m_s2: float, step_s: float) -> None:
+    def __init__(self, axis: str, start_point_m: tuple[float, float], accel_m_s2: float, step_s: float,
+                 max_steps: int | None = None, travel_m: float | None = None) -> None:
         if axis not in ("x", "y"):
             raise ConfigError(f"axis must be 'x' or 'y', got {axis!r}")
         self.axis = axis
         self._start = (float(start_point_m[0]), float(start_point_m[1]))
         self.accel_m_s2 = float(accel_m_s2)
         self.step_s = float(step_s)
+        self.max_steps = max_steps
+        self.travel_m = travel_m
         self._t = [0.0]          # segment start times
         self._p = [self._start[0 if axis == "x" else 1]]
         self._v = [0.0]
@@ -226,10 +240,21 @@ class ExperimentProfile(Trajectory):
 
     def _segment(self, duration_s: float, accel: float) -> None:
         t0, p0, v0 = self._t[-1], self._p[-1], self._v[-1]
+        self._check_budget((t0 + duration_s) / self.step_s)
         self._a.append(accel)
         self._t.append(t0 + duration_s)
         self._p.append(p0 + v0 * duration_s + 0.5 * accel * duration_s ** 2)
         self._v.append(v0 + accel * duration_s)
+
+    def _check_budget(self, steps: float) -> None:
+        """The run's step budget (:func:`cosim.master.runner.check_step_budget`), checked as the profile grows, so
+        that a profile too long to run is refused before it is built whole."""
+        from cosim.master.runner import check_step_budget
+
+        travel = "" if self.travel_m is None else f"--travel {self.travel_m:g} m is in metres (the default 0.1 is " \
+                                                   "100 mm):"
+        check_step_budget(steps, self.max_steps, MAX_STEPS_PER_AXIS, f"the experiment of axis {self.axis}",
+                          f"{travel} give a shorter --travel or a longer --step", at_least=True)
 
     def accelerate_to(self, speed_m_s: float) -> None:
         """Change the velocity to ``speed_m_s`` at (at most) the profile's acceleration, in whole steps."""
@@ -356,7 +381,8 @@ def build_profile(axis_name: str, axis: NominalAxis, start_point_m: tuple[float,
         The profile (with its windows), the multisine, and the velocity of the multisine passes [m/s].
     """
     h = settings.step_s
-    profile = ExperimentProfile(axis_name, start_point_m, settings.jog_accel_m_s2, h)
+    profile = ExperimentProfile(axis_name, start_point_m, settings.jog_accel_m_s2, h, settings.max_steps,
+                                settings.travel_m)
     centre = profile.position_m
     low, high = centre - 0.5 * settings.travel_m, centre + 0.5 * settings.travel_m
     speeds = default_jog_speeds(settings, axis)

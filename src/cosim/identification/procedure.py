@@ -14,7 +14,7 @@ from cosim.version import __version__
 from cosim.control.nominal import NominalPlant
 from cosim.errors import ConfigError
 from cosim.identification.estimators import AxisIdentification, identify_axis
-from cosim.identification.experiments import AxisRecord, ExperimentSettings, run_axis_experiment
+from cosim.identification.experiments import AxisRecord, ExperimentSettings, build_profile, run_axis_experiment
 from cosim.identification import report
 from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
@@ -135,6 +135,8 @@ def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x"
     for a in axes:
         if a not in ("x", "y"):
             raise ConfigError(f"--axes: unknown axis {a!r}; use x, y or x,y")
+    for a in axes:  # every axis's experiment within the step budget before any runs
+        build_profile(a, getattr(source.prior, a), source.start_point_m, settings.for_axis(getattr(source.prior, a)))
     if out is None:
         return _identify(source, None, axes, settings, plot)
     from cosim.results.folder import ResultFolder

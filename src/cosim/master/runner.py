@@ -393,13 +393,29 @@ def _sample_time_s(config: RunConfig) -> float:
 
 def _check_steps(config: RunConfig, total_steps: int) -> None:
     """Refuse a run longer than :data:`MAX_STEPS` (or ``--max-steps``) before it starts."""
-    limit = config.max_steps if config.max_steps is not None else MAX_STEPS
-    if total_steps > limit:
-        from cosim.errors import LimitError
+    check_step_budget(total_steps, config.max_steps, MAX_STEPS, "the run",
+                      "shorten --stop-time or lengthen --step")
 
-        raise LimitError(f"the run would take {total_steps:.3g} communication steps (stop time / --step), more "
-                         f"than the limit of {limit:.3g}; shorten --stop-time, lengthen --step, or allow it with "
-                         f"--max-steps {total_steps}")
+
+def check_step_budget(total_steps: float, max_steps: int | None, default_limit: int, what: str, advice: str,
+                      at_least: bool = False) -> None:
+    """The one step budget of every command: :class:`LimitError` before anything runs if ``what`` takes more
+    than ``default_limit`` communication steps (or ``max_steps``, the command's ``--max-steps``).
+
+    ``advice`` names the command's own options that shorten it; ``--max-steps`` is added. ``at_least``: the
+    count is what was found before the limit was reached, the whole takes longer.
+    """
+    from cosim.errors import LimitError
+
+    if max_steps is not None and not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {max_steps!r}")
+    limit = max_steps if max_steps is not None else default_limit
+    if not total_steps <= limit:
+        if at_least or not math.isfinite(total_steps):
+            raise LimitError(f"{what} would take more than {limit:.3g} communication steps, the limit; {advice}, "
+                             "or allow more with --max-steps N")
+        raise LimitError(f"{what} would take {total_steps:.3g} communication steps, more than the limit of "
+                         f"{limit:.3g}; {advice}, or allow it with --max-steps {math.ceil(total_steps)}")
 
 
 @contextlib.contextmanager

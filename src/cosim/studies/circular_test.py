@@ -18,12 +18,18 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import ConfigError, CosimError
-from cosim.master.runner import RunConfig, RunReport, run
+from cosim.master.runner import RunConfig, RunReport, check_options, check_step_budget, run
 from cosim.metrics.circular import Circle, CircleTrace, diagnose, iso_230_4, polar
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 
 #: Default radius [m], feed [m/s], path acceleration [m/s^2], run-in arc [deg] and start dwell [s].
+#: The most communication steps a circular test takes (all directions) without ``--max-steps``: the default
+#: test takes about 20 000; 10^7 write about 3 GB of timeseries.csv.
+MAX_STEPS = 10_000_000
+#: The option of each set-up field, with the factor from the field's SI unit to the option's.
+OPTIONS = {"radius_m": ("--radius-mm", 1e3, "mm"), "feed_m_s": ("--feed-mm-s", 1e3, "mm/s"),
+           "accel_m_s2": ("--accel", 1.0, "m/s²")}
 DEFAULT_RADIUS_M = 0.02
 DEFAULT_FEED_M_S = 0.05
 DEFAULT_ACCEL_M_S2 = 5.0
@@ -87,10 +93,12 @@ class CircularTest:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for a set-up that cannot be a circular test."""
-        for name in ("radius_m", "feed_m_s", "accel_m_s2"):
+        check_options(self.run)
+        for name, (option, factor, unit) in OPTIONS.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"circular test: {name} must be a positive number, got {value!r}")
+                shown = f"{value * factor:g}" if isinstance(value, (int, float)) else repr(value)
+                raise ConfigError(f"circular test: {option} must be a positive number of {unit}, got {shown}")
         if not (math.isfinite(self.run_in_deg) and 0 <= self.run_in_deg <= 3600):
             raise ConfigError(f"circular test: the run-in arc must be 0 to 3600 deg, got {self.run_in_deg!r}")
         if not (isinstance(self.revolutions, int) and 1 <= self.revolutions <= 100):
@@ -203,6 +211,11 @@ def run_circular_test(test: CircularTest) -> CircularTestReport:
     """
     test.validate()
     windows = {d: evaluation_window(test, d) for d in test.directions}
+    step = test.run.step_s
+    check_step_budget(sum(math.ceil(w.end_s / step - 1e-9) + 1 for w in windows.values()), test.run.max_steps,
+                      MAX_STEPS, f"the circular test ({', '.join(test.directions)})",
+                      "give a smaller --radius-mm (it is in mm), a higher --feed-mm-s, fewer --revolutions, a "
+                      "shorter --run-in-deg or a longer --step")
     result: dict[str, Any] = {"status": "running", "test": test.describe()}
     traces: dict[str, list[CircleTrace]] = {}
     if test.out is None:

@@ -60,7 +60,10 @@ def parse_axis(text: str, max_points: int | None = None) -> tuple[str, list[Any]
             raise ConfigError(f"--grid {text!r}: a range is start:stop:count with count >= 1")
         check_point_count(count, max_points, f"--grid {name}")
         return name, np.linspace(start, stop, count).tolist()
-    return name, [parse_value(v.strip()) for v in values.split(",")]
+    try:
+        return name, [parse_value(v.strip()) for v in values.split(",")]
+    except ConfigError as exc:
+        raise ConfigError(f"--grid {name}: {exc}") from None
 
 
 @dataclasses.dataclass(frozen=True)
