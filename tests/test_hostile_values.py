@@ -3,6 +3,8 @@ by the one step budget before anything runs (issue 26)."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -143,3 +145,44 @@ def test_circular_test_refuses_a_radius_beyond_its_step_budget(tmp_path, capsys)
                   "--max-steps 5026")
     assert "--stop-time" not in err  # only options circular-test has
     assert not (tmp_path / "c").exists()
+
+
+# -- identify with an FMU that hangs or ends the process --------------------------------------------------------
+COMMAND = [sys.executable, "-c", "from cosim.cli import console_main; console_main()"]
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def faulty_fmu(tmp_path_factory) -> Path:
+    from cosim.fmi.build import build_fmu
+
+    return build_fmu(REPO / "fmus" / "faulty", tmp_path_factory.mktemp("faulty") / "faulty.fmu")
+
+
+def identify_faulty(fmu: Path, out: Path, fault: int, *extra: str) -> list[str]:
+    return ["identify", "--fmu", str(fmu), "--axes", "x", "--no-plot", "--param", f"fault={fault}", "--param",
+            "fault_time=0.2", "--out", str(out), *extra]
+
+
+def test_identify_of_an_fmu_calling_exit_says_so_and_keeps_the_previous_result(faulty_fmu, tmp_path):
+    out = tmp_path / "idf"
+    assert main(identify_faulty(faulty_fmu, out, 0)) == 0
+    before = (out / "identified.toml").read_text()
+    proc = subprocess.run(COMMAND + identify_faulty(faulty_fmu, out, 7), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 9, proc.stderr
+    assert "called exit(3) (or os._exit) during an identification experiment" in proc.stderr
+    assert "--isolate" in proc.stderr
+    assert (out / "identified.toml").read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["idf"]  # no staging folder, no lock left
+
+
+def test_identify_isolated_reports_a_crash_and_a_hang_within_its_timeout(faulty_fmu, tmp_path, capsys):
+    out = tmp_path / "idf"
+    assert main(identify_faulty(faulty_fmu, out, 7, "--isolate")) == 9
+    refused(capsys, "axis x: the isolated process running faulty.fmu", "Identify wrote nothing")
+    assert main(identify_faulty(faulty_fmu, out, 5, "--isolate", "--timeout", "2")) == 10
+    err = refused(capsys, "axis x: the run exceeded its timeout of 2 s")
+    assert "results up to it are kept" not in err
+    assert not out.exists()
+    assert main(identify_faulty(faulty_fmu, out, 0, "--timeout", "2")) == 2
+    refused(capsys, "--timeout needs --isolate")

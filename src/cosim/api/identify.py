@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -66,7 +67,8 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
              axes: str | tuple[str, ...] = ("x", "y"), travel_m: float = 0.1, step_s: float = 1e-3,
              excitation_fraction: float | None = None, jog_accel_m_s2: float | None = None,
              loop_bandwidth_Hz: float = 8.0, out: str | Path | None = None,
-             plot: bool = True, max_steps: int | None = None) -> Identified:
+             plot: bool = True, max_steps: int | None = None, isolate: bool = False,
+             timeout_s: float | None = None) -> Identified:
     """Measure a plant's nominal model, friction, first resonance and encoder, as ``cosim identify`` does.
 
     Parameters
@@ -99,6 +101,11 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         With ``out``: write the PNG plots.
     max_steps : int, optional
         Allow an axis's experiment of more than 10^6 communication steps (up to this many).
+    isolate : bool
+        Run each experiment's FMU instance in a child process: its crash or hang is an error, not the end of
+        the process.
+    timeout_s : float, optional
+        With ``isolate``: wall-clock limit of each axis's experiment [s] (:class:`cosim.errors.RunTimeout`).
 
     Returns
     -------
@@ -123,13 +130,20 @@ def identify(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         from cosim.bundled_files import bundled_fmu
 
         fmu = bundled_fmu()
+    if timeout_s is not None and not isolate:
+        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
+                          "own process")
+    if timeout_s is not None and not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s)
+                                      and timeout_s > 0):
+        raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout_s!r}")
     names = tuple(a.strip() for a in axes.split(",") if a.strip()) if isinstance(axes, str) else tuple(axes)
     settings = ExperimentSettings(travel_m=travel_m, step_s=step_s, max_steps=max_steps,
                                   excitation_fraction=excitation_fraction,
                                   jog_accel_m_s2=jog_accel_m_s2, loop_bandwidth_Hz=loop_bandwidth_Hz)
     params, prior = dict(params or {}), dict(nominal or {})
-    opener = fmu_source(Path(fmu), params, prior) if fmu is not None else plant_file_source(Path(plant), params,
-                                                                                             prior)
+    isolation = {"isolate": isolate, "timeout_s": timeout_s}
+    opener = (fmu_source(Path(fmu), params, prior, **isolation) if fmu is not None else
+              plant_file_source(Path(plant), params, prior, **isolation))
     with opener as source:
         report = run_identification(source, None if out is None else Path(out), names, settings, plot=plot)
         kind = source.kind

@@ -20,7 +20,7 @@ def _handler(args: argparse.Namespace) -> int:
                           travel_m=args.travel, step_s=args.step, excitation_fraction=args.excitation,
                           jog_accel_m_s2=args.jog_accel,
                           loop_bandwidth_Hz=args.loop_bandwidth, out=args.out, plot=not args.no_plot,
-                          max_steps=args.max_steps)
+                          max_steps=args.max_steps, isolate=args.isolate, timeout_s=args.timeout_s)
     print(identified.text, end="")
     return 0
 
@@ -52,6 +52,11 @@ def register_cli(subparsers: Any) -> None:
                         "at most 2)")
     p.add_argument("--loop-bandwidth", type=float, default=8.0, metavar="HZ",
                    help="bandwidth of the experiment's position loop [Hz] (default 8)")
+    p.add_argument("--isolate", action="store_true",
+                   help="run the FMU in a separate process, so that its crash or hang is reported as an error "
+                        "(use it for FMUs you do not trust)")
+    p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS",
+                   help="with --isolate: stop an axis's experiment after SECONDS of wall-clock time (exit code 10)")
     p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
                    help="allow an axis's experiment of more than 10^6 communication steps (up to N)")
     p.add_argument("--out", type=Path, default=Path("results/identify"), help="output folder (default %(default)s)")

@@ -586,7 +586,10 @@ def run_axis_experiment(axis_name: str, make_plant: Callable[[], Plant], paramet
                     observers=[recorder], initial_inputs=initial_inputs)
     outcome = master.run(parameters)
     if outcome.error is not None:
-        raise outcome.error
+        error = outcome.error
+        text = str(error).replace(" and the results up to it are kept", "").rstrip(". ")
+        error.args = (f"axis {axis_name}: {text}. Identify wrote nothing (a previous result stays)",)
+        raise error
     record = AxisRecord(axis_name, recorder.table(), profile, multisine, frf_speed, settings.step_s,
                         outcome.wall_time_s)
     _check_loop(record, axis, settings)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -16,6 +18,7 @@ from cosim.errors import ConfigError
 from cosim.identification.estimators import AxisIdentification, identify_axis
 from cosim.identification.experiments import AxisRecord, ExperimentSettings, build_profile, run_axis_experiment
 from cosim.identification import report
+from cosim.master import native_exit
 from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
 from cosim.results.progress import Progress
@@ -53,9 +56,12 @@ class PlantSource:
 
 
 @contextlib.contextmanager
-def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any]) -> Iterator[PlantSource]:
-    """A plant FMU with cosim's signal names (``u_x``, ``x``, optionally ``theta_x``, ...)."""
+def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any], isolate: bool = False,
+               timeout_s: float | None = None) -> Iterator[PlantSource]:
+    """A plant FMU with cosim's signal names (``u_x``, ``x``, optionally ``theta_x``, ...); ``isolate``: each
+    experiment's instance in a child process, ``timeout_s`` its wall-clock limit [s]."""
     from cosim.fmi import FmuArchive, FmuSlave
+    from cosim.fmi.isolation import IsolatedPlant
 
     with FmuArchive(fmu) as archive:
         signals = SignalMap()
@@ -79,14 +85,23 @@ def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any]) -> It
             else:
                 parameters[name] = value
         start = (float(params.get("x0", 0.0)), float(params.get("y0", 0.0)))
-        yield PlantSource(label=str(fmu), make_plant=lambda: FmuSlave(archive, inputs=inputs, outputs=None),
+        def make_plant() -> Plant:
+            if isolate:
+                return IsolatedPlant(archive, inputs=inputs, outputs=None, timeout_s=timeout_s)
+            return FmuSlave(archive, inputs=inputs, outputs=None)
+
+        yield PlantSource(label=str(fmu), make_plant=make_plant,
                           parameters=parameters, initial_inputs=initial, prior=NominalPlant.from_mapping(nominal),
                           kind="rotary", start_point_m=start)
 
 
 @contextlib.contextmanager
-def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any]) -> Iterator[PlantSource]:
-    """A plant file: its FMUs, signal map with units, and its ``[nominal]`` table as the prior."""
+def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any], isolate: bool = False,
+                      timeout_s: float | None = None) -> Iterator[PlantSource]:
+    """A plant file: its FMUs, signal map with units, and its ``[nominal]`` table as the prior; ``isolate`` and
+    ``timeout_s`` as for :func:`fmu_source`."""
+    import functools
+
     from cosim.master.runner import _with_overrides
     from cosim.plants.plantfile import load_plant_file
 
@@ -96,7 +111,8 @@ def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any
         parameters = description.start_parameters(start, {}, params)
         plant = description.build_plant()
         initial = {name: description.start_value(name) for name in plant.input_names}
-        yield PlantSource(label=str(path), make_plant=description.build_plant, parameters=parameters,
+        yield PlantSource(label=str(path),
+                          make_plant=functools.partial(description.build_plant, isolate=isolate, timeout_s=timeout_s), parameters=parameters,
                           initial_inputs=initial, prior=prior, kind=description.nominal_kind, start_point_m=start)
 
 
@@ -142,10 +158,26 @@ def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x"
     from cosim.results.folder import ResultFolder
 
     with ResultFolder(out, command="identify") as folder:  # locked, staged, replaced whole when it succeeds
-        rep = _identify(source, folder.staging, axes, settings, plot)
+        with native_exit.armed(functools.partial(_after_native_exit, folder)):
+            rep = _identify(source, folder.staging, axes, settings, plot)
         folder.commit()
     rep.out = Path(out)
     return rep
+
+
+def _after_native_exit(folder, status: int) -> int:
+    """Native code called ``exit(status)`` during an experiment: say so, leave the previous result in place."""
+    from cosim.errors import FmuCrash
+
+    print(f"cosim: error: the FMU (or native code it calls) called exit({status}) (or os._exit) during an "
+          "identification experiment, which ended the process; nothing was written and the previous result in "
+          f"{folder.out} stays. Identify an FMU that does this with --isolate", file=sys.stderr)
+    try:
+        folder.discard()
+        folder.release()
+    except OSError as exc:
+        print(f"cosim: the staging folder beside {folder.out} could not be removed: {exc}", file=sys.stderr)
+    return FmuCrash.exit_code
 
 
 def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], settings: ExperimentSettings,
