@@ -179,7 +179,8 @@ class FmuSlave(Plant):
             real = []
         out_base = block.ctypes.data + output_column * 8
         out_rows = [ctypes.c_void_p(out_base + row * row_bytes) for row in rows]
-        others = [k for k in range(len(self._outputs)) if k not in real]
+        real_set = set(real)
+        others = [k for k in range(len(self._outputs)) if k not in real_set]
         extras = instance.extra_outputs([self._outputs[k] for k in others], [output_column + k for k in others])
         self._extras = extras
         if not real:

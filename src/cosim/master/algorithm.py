@@ -62,6 +62,16 @@ def steps_in(duration_s: float, step_s: float, what: str = "stop time") -> int:
     return int(n)
 
 
+#: The most memory the record block of a run takes [bytes]; a plant with very many outputs gets fewer rows.
+BLOCK_BYTES = 32 * 2 ** 20
+
+
+def block_rows(chunk_steps: int, columns: int) -> int:
+    """Rows of the record block: ``chunk_steps``, fewer where ``columns`` of float64 would exceed
+    :data:`BLOCK_BYTES` (at least one row)."""
+    return max(1, min(int(chunk_steps), BLOCK_BYTES // (8 * max(1, columns))))
+
+
 def controller_period_steps(sample_time_s: float, step_s: float) -> int:
     """Communication steps per controller sample; :class:`ConfigError` unless ``sample_time_s`` is a whole
     multiple (at least 1) of ``step_s``."""
@@ -94,7 +104,8 @@ class Master:
     signals : SignalMap
     start_time_s : float
     chunk_steps : int
-        Rows of the record block.
+        Rows of the record block (fewer for a plant whose outputs would make it larger than
+        :data:`BLOCK_BYTES`).
     initial_inputs : dict
         Values of the plant inputs before any manipulator fills them (e.g. their start values).
     """
@@ -180,7 +191,8 @@ class Master:
         """
         plant, h, t0 = self.plant, self.step_s, self.start_time_s
         nc = len(self.columns)
-        block = np.zeros((self.chunk_steps, nc))
+        chunk = block_rows(self.chunk_steps, nc)
+        block = np.zeros((chunk, nc))
         flat = memoryview(block).cast("B").cast("d")
         events = sorted((ev for m in self.manipulators for ev in m.events()), key=lambda e: e.time_s)
         event_steps = [(self._event_step(ev), ev) for ev in events]
@@ -202,7 +214,7 @@ class Master:
                     while event_steps and event_steps[0][0] <= n:
                         _, ev = event_steps.pop(0)
                         plant.set_value(ev.name, ev.value)
-                    stop = min(self.total_steps + 1, n + self.chunk_steps)
+                    stop = min(self.total_steps + 1, n + chunk)
                     if event_steps:
                         stop = min(stop, max(event_steps[0][0], n + 1))
                     rows = stop - n
