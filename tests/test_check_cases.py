@@ -95,7 +95,7 @@ def test_discovery_sorts_filters_and_rejects_empty_selections(tmp_path):
     assert [c.name for c in discover_cases([folder], "*_2dof")] == ["c_circle_2dof"]
     with pytest.raises(ConfigError, match="no case matches"):
         discover_cases([folder], "star")
-    with pytest.raises(ConfigError, match="neither"):
+    with pytest.raises(ConfigError, match="missing does not exist"):
         discover_cases([tmp_path / "missing"])
 
 

@@ -48,7 +48,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The ``cosim`` parser; for ``command`` ``run`` or ``info`` without the other subcommands' modules."""
     exit_codes = "\n".join(f"  {code:>3}  {meaning}" for code, meaning in EXIT_CODES.items())
     parser = argparse.ArgumentParser(prog="cosim", description="Co-simulation of multi-axis servo controllers "
-                                                               "against FMI 2.0 Co-Simulation plant FMUs.",
+                                                               "against FMI 2.0 and 3.0 Co-Simulation plant FMUs.",
                                      epilog=f"exit codes:\n{exit_codes}",
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -64,12 +64,41 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _refuse_unknown(parser: argparse.ArgumentParser, command: str | None, unknown: list[str]) -> None:
+    """Exit 2 with the usage of the subcommand given (not the top-level one) and the nearest option of each
+    unknown one (``--stoptime`` -> ``--stop-time``)."""
+    import difflib
+
+    target = parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            target = action.choices[command]
+    known = [o for action in target._actions for o in action.option_strings if o.startswith("--")]
+    hints = []
+    for item in unknown:
+        name = item.split("=", 1)[0]
+        if name.startswith("-"):
+            close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+            if close:
+                hints.append(f"{name}: did you mean {close[0]}?")
+    message = f"unrecognized arguments: {' '.join(unknown)}" + ("".join(f"; {h}" for h in hints))
+    if target is not parser:
+        message += f" (`{target.prog} --help` lists its options)"
+    target.error(message)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cosim`` script; returns the exit code (see :data:`EXIT_CODES`)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_command_of(argv))
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        _refuse_unknown(parser, getattr(args, "command", None), unknown)
+    existing = list(logging.getLogger().handlers)
     logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:  # an FMU message an error message quotes is printed once, there
+        if handler not in existing:
+            handler.addFilter(lambda record: not getattr(record, "cosim_quoted", False))
     logging.getLogger("cosim").setLevel(args.log_level)
     if not getattr(args, "func", None):
         parser.print_help()

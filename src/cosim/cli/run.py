@@ -13,7 +13,7 @@ from cosim.config import choose_plant, load_config, parse_assignments
 
 def _add_run_parser(sub) -> None:
     p = sub.add_parser("run", help="run one co-simulation and write its result directory",
-                       description="Step an FMI 2.0 Co-Simulation plant FMU with a controller at a fixed "
+                       description="Step an FMI 2.0 or 3.0 Co-Simulation plant FMU with a controller at a fixed "
                                    "communication step and write timeseries.csv, summary.json and plots.")
     p.add_argument("--fmu", type=Path, help="plant FMU (default: the bundled XY table, fmus/xytable.fmu)")
     p.add_argument("--plant", type=Path, metavar="PLANT.toml",
@@ -79,7 +79,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         fields["timeseries"] = fields.pop("timeseries_format")
     result = simulate(**fields, progress=True)
     s = result.summary
-    print(f"{s['steps']} steps of {s['step_size_s']:g} s in {s['wall_time_s']:.2f} s -> {result.out}")
+    if result.ok or s.get("rows_written"):  # a run that recorded nothing has no result to point to
+        print(f"{s['steps']} steps of {s['step_size_s']:g} s in {s['wall_time_s']:.2f} s -> {result.out}")
     if _finite(s.get("contour_error_mean_mm")):
         print(f"tracking error mean {s['tracking_error_mean_mm'] * 1e3:.3f} um, max "
               f"{s['tracking_error_max_mm'] * 1e3:.3f} um; contour error mean "

@@ -30,6 +30,10 @@ class MessageLog:
         self.logger = logging.getLogger(f"cosim.fmu.{instance_name}")
         self.status_names = status_names
         self.recent: collections.deque[str] = collections.deque(maxlen=keep)
+        #: Error and fatal messages not yet logged: those an error message quotes (:meth:`text`) are logged then,
+        #: marked ``cosim_quoted`` (the command line does not print them a second time); the rest when the
+        #: instance closes.
+        self.pending: list[tuple[int, str, str]] = []
         self.key = next(_KEYS)
 
     def __call__(self, status: int, category: bytes | None, message: bytes | None) -> None:
@@ -37,7 +41,10 @@ class MessageLog:
         cat = (category or b"").decode("utf-8", "replace")
         status = status if 0 <= status < len(self.status_names) else 3
         self.recent.append(f"[{self.status_names[status]}] {cat}: {text}")
-        self.logger.log(_LEVELS[status], "%s: %s", cat, text)
+        if _LEVELS[status] >= logging.ERROR and not self.debug:
+            self.pending.append((_LEVELS[status], cat, text))
+        else:
+            self.logger.log(_LEVELS[status], "%s: %s", cat, text)
 
     @property
     def debug(self) -> bool:
@@ -50,9 +57,17 @@ class MessageLog:
 
     def close(self) -> None:
         _SINKS.pop(self.key, None)
+        self.flush()
+
+    def flush(self, quoted: bool = False) -> None:
+        """Log the error messages held back; ``quoted``: an error message shows them."""
+        pending, self.pending = self.pending, []
+        for level, cat, text in pending:
+            self.logger.log(level, "%s: %s", cat, text, extra={"cosim_quoted": quoted})
 
     def text(self) -> str:
         """The recent messages, as a sentence to append to an error message."""
+        self.flush(quoted=True)
         if not self.recent:
             return " The FMU logged nothing (raise --log-level to DEBUG to ask it for more)."
         return " The FMU's last log messages:\n  " + "\n  ".join(self.recent)

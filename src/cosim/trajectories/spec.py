@@ -88,10 +88,13 @@ def _unit_suffix(unit: str) -> str:
     return {"m": "_m", "m/s": "_m_s", "m/s^2": "_m_s2", "m/s^3": "_m_s3", "s": "_s"}.get(unit, "")
 
 
-def spec_help() -> str:
-    """A text listing every kind and its keys with units, for ``--help`` and error messages."""
-    lines = [__doc__.split("Grammar::")[1].split("A dict spec")[0].rstrip(), "", "Keys:"]
-    for kind, keys in KEYS.items():
+def spec_help(with_keys: bool = True) -> str:
+    """Plain text for error messages: the form of a spec, an example, and (``with_keys``) every kind's keys with
+    units."""
+    lines = ["Write a trajectory as KIND or KIND:KEY=VALUE,KEY=VALUE (SI units), e.g. circle:radius=0.01,feed=0.1, "
+             "or give a .csv file (points x, y in m) or a G-code file" + (". The keys of each kind:" if with_keys
+                                                                           else ".")]
+    for kind, keys in KEYS.items() if with_keys else ():
         items = ", ".join(f"{k}" + (f" [{u}]" if u else "") for k, (u, _, _) in keys.items())
         lines.append(f"  {kind}: {items}")
     return "\n".join(lines)
@@ -172,7 +175,7 @@ def _kind_of(name: str) -> tuple[str, str | None]:
     names = [k for k in KEYS if k not in ("csv", "gcode")]
     raise ConfigError(f"unknown trajectory {name!r}.{_suggest(lowered, names)} Known: "
                       f"{', '.join(names)}, or a file *.csv or *{'/*'.join(GCODE_SUFFIXES)}.\n"
-                      + spec_help())
+                      + spec_help(with_keys=False))
 
 
 def _parse_string(spec: str) -> tuple[str, dict[str, str]]:

@@ -303,6 +303,8 @@ def discover_cases(paths: Sequence[str | Path], pattern: str | None = None) -> l
             files.extend(found)
         elif entry.is_file():
             files.append(entry)
+        elif not entry.exists():
+            raise ConfigError(f"{entry} does not exist: give a case file (*.toml) or a folder of them, e.g. ci/")
         else:
             raise ConfigError(f"{entry} is neither a case file nor a folder of case files")
     cases = [load_case(f) for f in files]

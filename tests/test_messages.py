@@ -1,0 +1,88 @@
+"""Messages that say what happened, once, on the right stream, in the user's words (issue 26)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+COMMAND = [sys.executable, "-c", "from cosim.cli import console_main; console_main()"]
+
+
+def cosim(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(COMMAND + list(args), capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def test_a_run_refused_by_the_fmu_prints_no_result_line_and_its_error_once(tmp_path):
+    proc = cosim("run", "--param", "J_x=-1", "--stop-time", "0.01", "--no-plot", "--out", "r", cwd=tmp_path)
+    assert proc.returncode == 7
+    assert "steps of" not in proc.stdout and "-> r" not in proc.stdout
+    assert proc.stderr.count("is out of range") == 1  # quoted in the error, not logged a second time
+    assert "cosim: error: xytable.fmu (xytable): fmi2SetReal(J_x=-1) returned fmi2Error" in proc.stderr
+
+
+def test_an_fmu_error_that_no_error_quotes_is_still_logged(caplog):
+    """The messages held back are logged when the instance closes, so none is lost."""
+    import logging
+
+    from cosim.fmi.logger import MessageLog
+
+    log = MessageLog("held", ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"))
+    with caplog.at_level(logging.ERROR, logger="cosim.fmu"):
+        log(3, b"logStatusError", b"first")
+        assert not caplog.records
+        assert "first" in log.text()  # quoted: logged, marked as quoted
+        log(3, b"logStatusError", b"second")
+        log.close()
+    messages = [(r.getMessage(), getattr(r, "cosim_quoted", None)) for r in caplog.records]
+    assert messages == [("logStatusError: first", True), ("logStatusError: second", False)]
+
+
+@pytest.mark.parametrize("command, typo, meant", [("run", "--stoptime", "--stop-time"),
+                                                  ("sweep", "--gird", "--grid"),
+                                                  ("circular-test", "--raduis-mm", "--radius-mm"),
+                                                  ("identify", "--travle", "--travel")])
+def test_a_mistyped_option_gets_the_subcommands_usage_and_the_nearest_option(capsys, command, typo, meant):
+    with pytest.raises(SystemExit) as stop:
+        main([command, f"{typo}=1"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert f"usage: cosim {command}" in err
+    assert f"{typo}: did you mean {meant}?" in err
+    assert f"`cosim {command} --help` lists its options" in err
+
+
+def test_an_unknown_trajectory_is_plain_text_with_the_kinds_and_the_nearest(tmp_path, capsys):
+    assert main(["run", "--trajectory", "cirlce", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown trajectory 'cirlce'. Did you mean 'circle'?" in err
+    assert "circle, line, square, rectangle, star, eight" in err
+    for markup in ("``", "::", ":="):
+        assert markup not in err
+
+
+def test_check_on_a_missing_folder_says_it_does_not_exist(tmp_path, capsys):
+    assert main(["check", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert "nowhere does not exist" in err and "neither" not in err
+
+
+def test_the_help_says_both_fmi_versions(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "FMI 2.0 and 3.0 Co-Simulation plant FMUs" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    assert "FMI 2.0 or 3.0 Co-Simulation plant FMU" in " ".join(capsys.readouterr().out.split())
+
+
+def test_a_failed_circular_test_writes_its_error_to_stderr(tmp_path, capsys):
+    assert main(["circular-test", "--param", "J_x=-1", "--no-plot", "--out", str(tmp_path / "c")]) == 7
+    captured = capsys.readouterr()
+    assert "cosim: error: the CW run failed" in captured.err
+    assert "cosim: error" not in captured.out
