@@ -86,3 +86,17 @@ def test_a_failed_circular_test_writes_its_error_to_stderr(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "cosim: error: the CW run failed" in captured.err
     assert "cosim: error" not in captured.out
+
+
+def test_plant_template_does_not_overwrite_a_plant_file_without_force(tmp_path, capsys):
+    plant = tmp_path / "plant.toml"
+    plant.write_text("# filled in by hand\n")
+    fmu = str(REPO / "fmus" / "xytable.fmu")
+    assert main(["plant", "--fmu", fmu, "--template", "--out", str(plant)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {plant} exists" in err and "--force" in err
+    assert plant.read_text() == "# filled in by hand\n"
+    assert main(["plant", "--fmu", fmu, "--template", "--out", str(plant), "--force"]) == 0
+    assert "[signals]" in plant.read_text()
+    assert main(["plant", "--fmu", fmu, "--template", "--out", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err

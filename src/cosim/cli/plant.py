@@ -21,6 +21,7 @@ def register_cli(subparsers) -> None:
     p.add_argument("--fmu", type=Path, help="the FMU to describe (with --template)")
     p.add_argument("--template", action="store_true", help="print a starting plant file for --fmu")
     p.add_argument("--out", type=Path, help="write the template to this file instead of printing it")
+    p.add_argument("--force", action="store_true", help="with --out: replace an existing file")
     p.add_argument("--check", type=Path, metavar="PLANT.toml", help="validate a plant file and print its mapping")
     p.set_defaults(func=_cmd_plant)
 
@@ -37,11 +38,27 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     if args.out is not None:
         entry = os.path.relpath(Path(args.fmu).resolve(), Path(args.out).resolve().parent)
         text = template_text(args.fmu, Path(entry).as_posix())
-        Path(args.out).write_text(text, encoding="utf-8")
+        _write_new(Path(args.out), text, args.force)
         print(f"wrote {args.out}")
     else:
         sys.stdout.write(template_text(args.fmu, Path(args.fmu).resolve().as_posix()))
     return 0
+
+
+def _write_new(path: Path, text: str, force: bool) -> None:
+    """Write ``text`` to ``path``; an existing file (a plant file being filled in) only with ``force``."""
+    from cosim.errors import OutputError
+
+    if path.is_dir():
+        raise ConfigError(f"--out {path} is a folder: give the plant file to write, e.g. {path / 'plant.toml'}")
+    try:
+        with path.open("w" if force else "x", encoding="utf-8") as fh:
+            fh.write(text)
+    except FileExistsError:
+        raise ConfigError(f"--out {path} exists: a template would replace it (and what was filled in); give "
+                          "another file, or --force to replace it") from None
+    except OSError as exc:
+        raise OutputError.from_os_error(exc, path) from exc
 
 
 def _warn_if_not_runnable(fmu: Path) -> None:
