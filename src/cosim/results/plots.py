@@ -35,6 +35,9 @@ PLOT_COLUMNS = ("time", "x_ref", "y_ref", "x", "y", "tracking_error", "contour_e
 _REQUIRED = ("time", "x_ref", "y_ref", "x", "y")
 #: At most this many points per drawn curve.
 MAX_PLOT_POINTS = 20_000
+#: Time bins a long run is thinned to before its figures are computed: about two per pixel column of the widest
+#: panel (8 in at 120 dpi), each keeping the rows of its error extremes.
+PLOT_BINS = 2048
 
 RunSource = str | Path | Mapping[str, np.ndarray]
 
@@ -106,6 +109,42 @@ def envelope_decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_P
     return tt, yy
 
 
+def extreme_rows(curves: Sequence[np.ndarray], bins: int = PLOT_BINS) -> np.ndarray:
+    """Row indices that keep, in each of ``bins`` equal runs of rows, the first row and the rows of every curve's
+    minimum and maximum (NaNs are skipped); sorted, without repeats."""
+    n = curves[0].size
+    size = math.ceil(n / bins)
+    starts = np.arange(0, n, size)
+    keep = [starts, [n - 1]]
+    pad = starts.size * size - n
+    for curve in curves:
+        values = np.concatenate((np.asarray(curve, float), np.full(pad, np.nan))).reshape(starts.size, size)
+        finite = np.isfinite(values)
+        high = np.where(finite, values, -np.inf).argmax(axis=1)
+        low = np.where(finite, values, np.inf).argmin(axis=1)
+        keep += [starts + high, starts + low]
+    rows = np.unique(np.concatenate(keep))
+    return rows[rows < n]
+
+
+def thin_for_plotting(data: dict[str, np.ndarray], bins: int = PLOT_BINS) -> dict[str, np.ndarray]:
+    """A long run's rows thinned to those that draw the same at pixel resolution (:func:`extreme_rows` of its
+    error columns), so that its figures cost about what a short run's do; the whole reference and path are kept
+    under ``reference_x``/``reference_y`` (for the nearest points of the path) and ``path_x``/``path_y`` (for the
+    true-scale panel). A run of fewer than ``8 * bins`` rows is returned as it is."""
+    n = data["time"].size
+    if n <= 8 * bins:
+        return data
+    curves = [data[c] for c in ("tracking_error", "contour_error", "contour_error_estimate") if c in data]
+    if "tracking_error" not in data:
+        curves.append(np.hypot(data["x_ref"] - data["x"], data["y_ref"] - data["y"]))
+    rows = extreme_rows(curves, bins)
+    thinned = {name: values[rows] for name, values in data.items()}
+    thinned["reference_x"], thinned["reference_y"] = data["x_ref"], data["y_ref"]
+    thinned["path_x"], thinned["path_y"] = data["x"], data["y"]
+    return thinned
+
+
 def _stride(n: int, max_points: int = MAX_PLOT_POINTS) -> slice:
     return slice(None, None, max(1, math.ceil(n / max_points)))
 
@@ -126,6 +165,8 @@ def nearest_on_reference(data: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np
     error comes from the trajectory).
     """
     rx, ry, x, y = (np.asarray(data[k], dtype=float) for k in ("x_ref", "y_ref", "x", "y"))
+    if "reference_x" in data:  # a thinned run: its whole reference (:func:`thin_for_plotting`)
+        rx, ry = np.asarray(data["reference_x"], float), np.asarray(data["reference_y"], float)
     keep = np.concatenate(([True], np.hypot(np.diff(rx), np.diff(ry)) > 0))
     rx, ry = rx[keep], ry[keep]
     if rx.size < 2:
@@ -181,6 +222,27 @@ def signed_deviation(data: Mapping[str, np.ndarray], centre: tuple[float, float]
     return np.where(outward < 0, -1.0, 1.0) * np.abs(distance)
 
 
+def side_deviation(data: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The contour error with a sign for an open path [m]: positive where the actual point lies left of the
+    reference's direction of travel, negative right of it."""
+    near_x, near_y = nearest_on_reference(data)
+    distance = _contour_error(data) if "contour_error" in data else np.hypot(data["x"] - near_x, data["y"] - near_y)
+    if data["x_ref"].size < 2:
+        return np.abs(distance)
+    tx, ty = np.gradient(data["x_ref"]), np.gradient(data["y_ref"])
+    left = tx * (data["y"] - near_y) - ty * (data["x"] - near_x)
+    return np.where(left < 0, -1.0, 1.0) * np.abs(distance)
+
+
+def radius_ticks(span: float) -> list[float]:
+    """Three radial ticks of a deviation plot spanning ``-span .. span``: -r, 0, r with r a round number."""
+    if not (math.isfinite(span) and span > 0):
+        return [0.0]
+    exponent = math.floor(math.log10(span))
+    r = max(m * 10.0 ** exponent for m in (1, 2, 5, 10) if m * 10.0 ** exponent <= span * (1 + 1e-9))
+    return [-r, 0.0, r]
+
+
 def _returns_to_start(x: np.ndarray, y: np.ndarray) -> bool:
     """True if the reference comes back to its first point after going half its size away (a closed path)."""
     extent = max(float(np.ptp(x)), float(np.ptp(y)), 1e-12)
@@ -207,16 +269,18 @@ def _path_figure(runs: dict[str, dict[str, np.ndarray]], title: str,
         keep = np.ones(d["time"].size, bool) if window_s is None else (
             (d["time"] >= window_s[0]) & (d["time"] <= window_s[1]))
         moving[name] = keep if keep.any() else np.ones(d["time"].size, bool)
-    deviation = {name: signed_deviation(d, centre) for name, d in runs.items()}
+    deviation = {name: signed_deviation(d, centre) if closed else side_deviation(d) for name, d in runs.items()}
     largest = {name: float(np.nanmax(np.abs(deviation[name][moving[name]]))) for name in runs}
     groups = _magnitude_groups(largest)
     fig = plt.figure(figsize=(6.2 + 5.2 * len(groups), 6), layout="constrained")
     ax = fig.add_subplot(1, 1 + len(groups), 1)
-    s = _stride(ref["x_ref"].size)
-    ax.plot(ref["x_ref"][s] * 1e3, ref["y_ref"][s] * 1e3, "k--", lw=1, label="reference")
+    ref_x, ref_y = ref.get("reference_x", ref["x_ref"]), ref.get("reference_y", ref["y_ref"])
+    s = _stride(ref_x.size)
+    ax.plot(ref_x[s] * 1e3, ref_y[s] * 1e3, "k--", lw=1, label="reference")
     for name, d in runs.items():
-        s = _stride(d["x"].size)
-        ax.plot(d["x"][s] * 1e3, d["y"][s] * 1e3, lw=1.2, label=name)
+        x, y = d.get("path_x", d["x"]), d.get("path_y", d["y"])
+        s = _stride(x.size)
+        ax.plot(x[s] * 1e3, y[s] * 1e3, lw=1.2, label=name)
     ax.set(xlabel="x [mm]", ylabel="y [mm]", title="path (true scale)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
@@ -232,10 +296,14 @@ def _path_figure(runs: dict[str, dict[str, np.ndarray]], title: str,
                 d, keep = runs[name], moving[name]
                 angle = np.arctan2(d["y"][keep] - centre[1], d["x"][keep] - centre[0])
                 order = _stride(int(keep.sum()))
-                polar.plot(angle[order], deviation[name][keep][order] * scale, lw=1, color=colours[name], label=name)
+                style = dict(ls="none", marker=".", ms=1.5) if "path_x" in d else dict(lw=1)  # thinned: no chords
+                polar.plot(angle[order], deviation[name][keep][order] * scale, color=colours[name], label=name,
+                           **style)
             polar.plot(np.linspace(0, 2 * np.pi, 361), np.zeros(361), "k--", lw=0.8, label="reference (0)")
             polar.set_rorigin(-2.0 * span)
             polar.set_rlim(-span, span)
+            polar.set_rticks(radius_ticks(span))  # three labels, clear of each other
+            polar.set_rlabel_position(100.0)
             polar.set_title(f"contour error about the centre [{unit}]\n(+ outside, - inside the path)", fontsize=9)
             polar.tick_params(labelsize=7)
             polar.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=7)
@@ -247,8 +315,8 @@ def _path_figure(runs: dict[str, dict[str, np.ndarray]], title: str,
                 t, y = envelope_decimate(along[keep] * 1e3, deviation[name][keep] * scale)
                 line.plot(t, y, lw=1, color=colours[name], label=name)
             line.axhline(0.0, color="k", ls="--", lw=0.8)
-            line.set(xlabel="distance along the reference [mm]", ylabel=f"contour error [{unit}] (+ away from the centre)",
-                     title="deviation from the path")
+            line.set(xlabel="distance along the reference [mm]",
+                     ylabel=f"contour error [{unit}] (+ left of the direction of travel)", title="deviation from the path")
             line.grid(True, alpha=0.3)
             line.legend(fontsize=7)
     fig.suptitle(textwrap.fill(title, 60 + 45 * len(groups)))
@@ -347,7 +415,7 @@ def run_figures(runs: Mapping[str, RunSource], title: str = "",
     """
     if not runs:
         raise ConfigError("plot_comparison needs at least one run")
-    data = {name: read_timeseries(src) for name, src in runs.items()}
+    data = {name: thin_for_plotting(read_timeseries(src)) for name, src in runs.items()}
     sep = " - " if title else ""
     return {
         "path": _path_figure(data, f"{title}{sep}path against reference", window_s),
