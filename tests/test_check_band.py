@@ -104,7 +104,7 @@ def test_limit_failure_names_the_metric_and_the_excess():
               Limit("error_samples", min=2600)]
     contour, tracking, samples = check_limits(summary, limits)
     assert not contour.passed and tracking.passed and not samples.passed
-    assert contour.message.startswith("contour_error_mean_mm = 15.300 µm exceeds its limit 10.300 µm by 5.000 µm")
+    assert contour.message.startswith("contour_error_mean = 15.300 µm exceeds its limit 10.300 µm by 5.000 µm")
     assert "below its minimum" in samples.message
 
 

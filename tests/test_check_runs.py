@@ -57,7 +57,7 @@ def test_dob_off_fails_the_tracking_error(tmp_path):
     assert {"tracking_error_mean_mm", "contour_error_mean_mm"} <= failed
     tracking = next(c for c in result.limits if c.metric == "tracking_error_mean_mm")
     assert tracking.measured > tracking.limit.max + 0.5  # mm: far out, not a rounding matter
-    assert "tracking_error_mean_mm" in tracking.message and "exceeds its limit" in tracking.message
+    assert tracking.message.startswith("tracking_error_mean = ") and "exceeds its limit" in tracking.message
     assert {w.signal for w in result.worst_points} == {"tracking_error", "contour_error"}
 
 

@@ -100,3 +100,16 @@ def test_plant_template_does_not_overwrite_a_plant_file_without_force(tmp_path, 
     assert "[signals]" in plant.read_text()
     assert main(["plant", "--fmu", fmu, "--template", "--out", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_check_names_a_metric_as_its_value_is_shown(tmp_path, capsys, monkeypatch):
+    """contour_error_mean_mm is shown in µm, so it is named without its _mm (a _um metric keeps its name)."""
+    from cosim.studies.check.units import format_metric, metric_label
+
+    assert metric_label("contour_error_mean_mm") == "contour_error_mean"
+    assert metric_label("circular_deviation_cw_um") == "circular_deviation_cw_um"
+    assert format_metric("contour_error_mean_mm", 0.0123) == "12.300 µm"
+    monkeypatch.chdir(tmp_path)
+    assert main(["check", str(REPO / "ci" / "circle_nominal_p.toml"), "--out", "chk"]) == 0
+    out = capsys.readouterr().out
+    assert "contour_error_mean " in out and "_mm " not in out and " µm" in out

@@ -70,3 +70,36 @@ def test_an_open_paths_deviation_is_signed_by_the_side_of_travel():
         np.testing.assert_allclose(side_deviation(data), sign * 1e-6, rtol=1e-9)
         backwards = {k: v[::-1] for k, v in data.items()}  # travelling -x: left is -y
         np.testing.assert_allclose(side_deviation(backwards), -sign * 1e-6, rtol=1e-9)
+
+
+# -- the sweep plot ---------------------------------------------------------------------------------------------
+def test_heat_map_cells_show_the_digits_their_spread_needs():
+    from cosim.studies.sweep.table import cell_texts
+
+    texts, note = cell_texts(np.array([191.03, 191.08, 191.13]))
+    assert texts == ["191.03", "191.08", "191.13"] and note == ""  # 0.1 µm spread: two decimals
+    texts, note = cell_texts(np.array([4243.0, 4308.4, 61.2]))
+    assert texts == ["4243", "4308", "61.2"]
+    texts, _ = cell_texts(np.array([0.31, 0.35, 3000.0]), off_scale=np.array([False, False, True]))
+    assert texts == ["0.310", "0.350", "3e+03"]
+    texts, note = cell_texts(np.array([191.00001, 191.00002]))
+    assert "negligible" in note and "2 values within 1e-05 µm" in note
+
+
+def test_a_grid_with_scenario_as_an_axis_is_a_heat_map(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from cosim.studies.sweep.table import plot_sweep
+
+    calls = []
+    original = matplotlib.axes.Axes.pcolormesh
+    monkeypatch.setattr(matplotlib.axes.Axes, "pcolormesh",
+                        lambda self, *a, **k: calls.append(np.asarray(a[2]).shape) or original(self, *a, **k))
+    rows = [{"J_scale": j, "scenario": s, "status": "completed", "contour_error_mean_mm": 1e-3 * (j + k)}
+            for k, s in enumerate(("nominal", "dc_disturbance")) for j in (0.9, 1.0, 1.1)]
+    paths = plot_sweep(rows, ["J_scale", "scenario"], tmp_path)
+    assert [p.name for p in paths] == ["sweep_contour_error_mean_um.png"]
+    assert calls[0] == (2, 3)  # scenarios as rows, J_scale as columns (then the colour bar's)
+    calls.clear()
+    plot_sweep(rows, ["scenario", "J_scale"], tmp_path)
+    assert calls[0] == (3, 2)

@@ -71,7 +71,7 @@ def test_cli_sweep_writes_table_and_heat_map(tmp_path):
                  "--stop-time", "0.3", "--param", "nonlinear=false", "--grid", "controller.tau_s=0.003,0.006",
                  "--grid", "J_scale=1.0,1.3", "--workers", "2", "--out", str(tmp_path)])
     assert code == 0
-    assert (tmp_path / "sweep.csv").is_file() and (tmp_path / "sweep_contour_error_mean_mm.png").is_file()
+    assert (tmp_path / "sweep.csv").is_file() and (tmp_path / "sweep_contour_error_mean_um.png").is_file()
 
 
 def test_isolated_sweep_gives_the_in_process_results(tmp_path):

@@ -16,7 +16,7 @@ def _description() -> str:
 
     return cosim.studies.sweep.__doc__ + ("\nResults go to OUT (default results/sweep/): sweep.csv (one row per\n"
                                           "point, with its status and error), sweep.parquet where pyarrow is\n"
-                                          "installed, and the plot sweep_contour_error_mean_mm.png.\n")
+                                          "installed, and the plot sweep_contour_error_mean_um.png.\n")
 
 
 def register_cli(subparsers) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
 from cosim.studies.check.cases import Limit
-from cosim.studies.check.units import format_metric
+from cosim.studies.check.units import format_metric, metric_label
 
 if TYPE_CHECKING:
     from cosim.studies.check.runs import CaseResult
@@ -58,11 +58,11 @@ def check_limits(summary: dict[str, Any], limits: Sequence[Limit]) -> list[Limit
         value = float(value)
         message = ""
         if limit.max is not None and value > limit.max:
-            message = (f"{limit.metric} = {format_metric(limit.metric, value)} exceeds its limit "
+            message = (f"{metric_label(limit.metric)} = {format_metric(limit.metric, value)} exceeds its limit "
                        f"{format_metric(limit.metric, limit.max)} by {format_metric(limit.metric, value - limit.max)}"
                        + (f" ({100 * (value - limit.max) / abs(limit.max):.1f} %)" if limit.max else ""))
         elif limit.min is not None and value < limit.min:
-            message = (f"{limit.metric} = {format_metric(limit.metric, value)} is below its minimum "
+            message = (f"{metric_label(limit.metric)} = {format_metric(limit.metric, value)} is below its minimum "
                        f"{format_metric(limit.metric, limit.min)} by {format_metric(limit.metric, limit.min - value)}")
         results.append(LimitResult(limit, value, not message, message))
     return results

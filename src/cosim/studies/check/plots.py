@@ -12,7 +12,7 @@ import numpy as np
 from cosim.studies.check.cases import SignalBand
 from cosim.studies.check.golden import BandResult, band_limits
 from cosim.studies.check.limits import LimitResult
-from cosim.studies.check.units import is_length, metric_unit
+from cosim.studies.check.units import is_length, metric_label, metric_unit
 from cosim.studies.check.worst import WorstPoint
 
 #: Half-width of the worst-window plot [s].
@@ -62,14 +62,8 @@ class LimitLine:
 
 
 def display_message(check: LimitResult) -> str:
-    """The check's message with the metric named without its unit suffix (the values are in µm, not mm)."""
-    scale, unit = metric_unit(check.metric)
-    name = check.metric
-    for suffix in ("_mm", "_um", "_mm_s", "_um_s"):
-        if unit and name.endswith(suffix):
-            name = name[: -len(suffix)]
-            break
-    return check.message.replace(check.metric, name, 1)
+    """The check's message with the metric named as its value is shown (:func:`metric_label`)."""
+    return check.message.replace(check.metric, metric_label(check.metric), 1)
 
 
 def _figure(width_in: float, height_in: float):

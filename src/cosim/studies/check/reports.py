@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 from typing import Sequence
 
 from cosim.studies.check.runs import CaseResult
-from cosim.studies.check.units import difference_text, format_metric
+from cosim.studies.check.units import difference_text, format_metric, metric_label
 
 
 def _rows(results: Sequence[CaseResult]) -> list[tuple[str, str, str, str, str]]:
@@ -21,7 +21,7 @@ def _rows(results: Sequence[CaseResult]) -> list[tuple[str, str, str, str, str]]
                 bounds.append(f"<= {format_metric(check.metric, check.limit.max)}")
             if check.limit.min is not None:
                 bounds.append(f">= {format_metric(check.metric, check.limit.min)}")
-            rows.append((r.name, check.metric, format_metric(check.metric, check.measured), ", ".join(bounds),
+            rows.append((r.name, metric_label(check.metric), format_metric(check.metric, check.measured), ", ".join(bounds),
                          "pass" if check.passed else "FAIL"))
         for band in r.golden:
             measured = f"{difference_text(band.max_difference, band.signal)} max diff"

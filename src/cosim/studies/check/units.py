@@ -54,3 +54,12 @@ def format_metric(metric: str, value: float | None) -> str:
         return "-"
     scale, unit = metric_unit(metric)
     return f"{value * scale:.3f} {unit}".strip()
+
+
+def metric_label(metric: str) -> str:
+    """How ``metric`` is named beside a value shown by :func:`format_metric`: without a unit suffix that is not
+    the unit shown (``contour_error_mean_mm``, shown in µm, is ``contour_error_mean``)."""
+    for suffix in ("_mm_s", "_mm"):  # shown in µm s and µm
+        if metric.endswith(suffix):
+            return metric[: -len(suffix)]
+    return metric

@@ -94,7 +94,7 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
                                        for r in rows)]
     finished = [r for r in rows if r.get("status") == "completed" and _finite(r.get(metric))]
     failed = [r for r in rows if r not in finished]
-    if not finished or not numeric:
+    if not finished or not names:
         return []
     values_um = np.array([r[metric] * 1e3 for r in finished])
     median = float(np.median(values_um))
@@ -105,27 +105,30 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
     logarithmic = low > 0 and high / low > 10.0
     norm = LogNorm(low, high) if logarithmic else Normalize(low, high if high > low else low + 1e-12)
     quantity = metric.removesuffix("_mm").replace("_", " ")
-    label = f"{quantity} [µm]" + (" (log scale)" if logarithmic else "")
+    texts, spread_note = cell_texts(values_um, off_scale)
+    label = f"{quantity} [µm]" + (" (log scale)" if logarithmic else "") + (f"\n{spread_note}" if spread_note else "")
     figure = Figure(figsize=(7.5, 5.5), layout="constrained")
     FigureCanvasAgg(figure)
     ax = figure.subplots()
-    x_name = numeric[0]
-    if len(numeric) >= 2:
-        y_name = numeric[1]
-        xs = sorted({r[x_name] for r in rows})
-        ys = sorted({r[y_name] for r in rows})
-        if len(xs) * len(ys) <= len(rows) + 1:  # a grid: heat map, one equal cell per point, values written in
+    x_name = names[0]
+    grid = len(names) >= 2 and _levels(rows, names[0]) and _levels(rows, names[1]) and (
+        len(_levels(rows, names[0])) * len(_levels(rows, names[1])) <= len(rows) + 1)
+    if grid or len(numeric) >= 2:
+        y_name = names[1] if grid else numeric[1]
+        if grid:  # a grid: heat map, one equal cell per point, values written in (text values as categories)
+            x_name = names[0]
+            xs, ys = _levels(rows, x_name), _levels(rows, y_name)
             z = np.full((len(ys), len(xs)), np.nan)
             for r, value in zip(finished, shown):
                 z[ys.index(r[y_name]), xs.index(r[x_name])] = value
             mesh = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, np.ma.masked_invalid(z),
                                  shading="flat", cmap="viridis", norm=norm)
             figure.colorbar(mesh, ax=ax, label=label)
-            ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
-            ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+            ax.set_xticks(range(len(xs)), [_level_text(v) for v in xs])
+            ax.set_yticks(range(len(ys)), [_level_text(v) for v in ys])
             if len(xs) * len(ys) <= 100:
-                for r, value, off in zip(finished, values_um, off_scale):
-                    ax.text(xs.index(r[x_name]), ys.index(r[y_name]), f"{value:.3g}" + (" ▲" if off else ""),
+                for r, value, text, off in zip(finished, values_um, texts, off_scale):
+                    ax.text(xs.index(r[x_name]), ys.index(r[y_name]), text + (" ▲" if off else ""),
                             ha="center", va="center", fontsize=7,
                             color="w" if norm(min(value, top)) < 0.5 else "k")
             finished_xy = [(xs.index(r[x_name]), ys.index(r[y_name])) for r in finished]
@@ -133,6 +136,7 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
                          if r.get(x_name) in xs and r.get(y_name) in ys]
             ax.grid(False)
         else:  # Monte Carlo: scatter coloured by the metric
+            x_name = numeric[0]
             sc = ax.scatter([r[x_name] for r in finished], [r[y_name] for r in finished], c=shown, cmap="viridis",
                             norm=norm)
             figure.colorbar(sc, ax=ax, label=label)
@@ -145,6 +149,11 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
         if failed_xy:
             ax.plot(*zip(*failed_xy), "rx", ms=14, mew=2, label="failed run (no value)")
         ax.set_ylabel(swept_label(y_name))
+    elif x_name not in numeric:  # one text-valued name (e.g. scenario): a point per value
+        levels = _levels(rows, x_name)
+        ax.plot([levels.index(r[x_name]) for r in finished], shown, "o")
+        ax.set_xticks(range(len(levels)), [_level_text(v) for v in levels])
+        ax.set_ylabel(label)
     else:
         order = np.argsort([r[x_name] for r in finished])
         xs_line = np.array([finished[k][x_name] for k in order])
@@ -165,9 +174,46 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
     ax.set_title(f"sweep of {len(rows)} runs: {quantity} [µm]" + (f"\n{context}" if context else ""), fontsize=10)
     if len(numeric) < 2:
         ax.grid(True, alpha=0.3)
-    path = out / f"sweep_{metric}.png"
+    path = out / f"sweep_{metric.removesuffix('_mm')}_um.png" if metric.endswith("_mm") else out / f"sweep_{metric}.png"
     figure.savefig(path, dpi=110)
     return [path]
+
+
+def cell_texts(values_um: np.ndarray, off_scale: np.ndarray | None = None) -> tuple[list[str], str]:
+    """The values as written in the cells: three significant digits, more where the spread of the values on the
+    scale needs them to read differently (an off-scale value keeps three), and a note when that spread is
+    negligible (numerical noise, below 1e-6 of the values)."""
+    values = np.asarray(values_um, float)
+    off = np.zeros(values.size, bool) if off_scale is None else np.asarray(off_scale, bool)
+    on_scale = values[~off]
+    spread = float(on_scale.max() - on_scale.min()) if on_scale.size else 0.0
+    size = float(np.max(np.abs(on_scale))) if on_scale.size else 0.0
+    note = ""
+    needed = 0
+    if on_scale.size > 1 and (size == 0 or spread <= 1e-6 * size):
+        note = f"all {on_scale.size} values within {spread:.2g} µm: the spread is negligible"
+    elif spread > 0:
+        needed = max(0, 1 - math.floor(math.log10(float(f"{spread:.2g}"))))  # two digits of the spread
+    texts = []
+    for value, clipped in zip(values, off):
+        if clipped or not math.isfinite(value) or value == 0:
+            texts.append(f"{value:.3g}")
+            continue
+        significant = max(0, 2 - math.floor(math.log10(abs(value))))
+        texts.append(f"{value:.{max(needed, significant)}f}")
+    return texts, note
+
+
+def _levels(rows: list[dict[str, Any]], name: str) -> list[Any]:
+    """The distinct values of ``name``: numbers sorted, text in the order of the points."""
+    values = [r.get(name) for r in rows if r.get(name) is not None]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return sorted(set(values))
+    return list(dict.fromkeys(values))
+
+
+def _level_text(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
 
 
 def _finite(value: Any) -> bool:
