@@ -58,3 +58,58 @@ def test_the_run_observer_draws_only_on_a_terminal(monkeypatch):
         observer.finish(None)
         assert bool(stream.getvalue()) is drawn
         assert ("\r" in stream.getvalue()) is drawn
+
+
+def test_a_terminal_that_reports_no_width_still_gets_a_bar(monkeypatch):
+    """A fresh pseudo-terminal reports 0 columns: the bar is drawn 80 wide instead of not at all."""
+    import os
+    import pty
+
+    from cosim.results.progress import FALLBACK_COLUMNS, terminal_columns
+
+    monkeypatch.delenv("COSIM_PROGRESS", raising=False)
+    master, slave = pty.openpty()
+    try:
+        with os.fdopen(slave, "w") as terminal:
+            assert os.get_terminal_size(terminal.fileno()).columns == 0
+            assert terminal_columns(terminal) == FALLBACK_COLUMNS
+            with Progress(10, "run", unit="step", stream=terminal, delay_s=0.0) as bar:
+                for _ in range(10):
+                    bar.advance()
+            os.set_blocking(master, False)
+            drawn = os.read(master, 100_000).decode("utf-8", "replace")
+    finally:
+        os.close(master)
+    assert "run:" in drawn and "/10" in drawn and "|" in drawn
+
+
+class _Recorded(Progress):
+    """A progress display that remembers, when closed, how far it got and how far it was to go."""
+
+    closed: list[tuple[str, int, int]] = []
+
+    def __init__(self, total, desc, unit="it", **kwargs):
+        super().__init__(total, desc, unit, **kwargs)
+        self.total, self.desc = total, desc
+
+    def close(self) -> None:
+        if self.total is not None:
+            _Recorded.closed.append((self.desc, self.done, self.total))
+            self.total = None
+        super().close()
+
+
+def test_the_identify_and_circular_test_bars_end_with_their_last_file(tmp_path, monkeypatch):
+    """Each bar counts the writing and every plot, so it does not sit at its end while they are drawn."""
+    import cosim.identification.procedure as procedure
+    import cosim.results.progress as progress
+    from cosim.cli import main
+
+    monkeypatch.setattr(procedure, "Progress", _Recorded)
+    monkeypatch.setattr(progress, "Progress", _Recorded)
+    _Recorded.closed = []
+    assert main(["identify", "--axes", "x", "--param", "nonlinear=false", "--out", str(tmp_path / "i")]) == 0
+    assert main(["circular-test", "--controller", "p", "--param", "nonlinear=false", "--out",
+                 str(tmp_path / "c")]) == 0
+    assert ("identify", 6, 6) in _Recorded.closed  # experiment, estimate, files, 3 plots
+    assert ("circular-test", 6, 6) in _Recorded.closed  # cw, ccw, evaluation, tables, 2 polar plots

@@ -185,7 +185,8 @@ def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], sett
     started = time.perf_counter()
     records: dict[str, AxisRecord] = {}
     results: dict[str, AxisIdentification] = {}
-    with Progress(total=2 * len(axes), desc="identify", unit="stage") as bar:
+    writing = 0 if out is None else 1 + (3 if plot else 0)  # the files, then each plot: the bar ends with them
+    with Progress(total=2 * len(axes) + writing, desc="identify", unit="stage") as bar:
         for a in axes:
             axis = getattr(source.prior, a)
             record = run_axis_experiment(a, source.make_plant, source.parameters, source.initial_inputs,
@@ -197,35 +198,39 @@ def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], sett
             except ValueError as exc:
                 raise ConfigError(f"axis {a}: the experiment did not give enough data: {exc}") from None
             bar.advance(axis=a, estimated="J, B, friction, resonance")
-    plant = report.identified_plant(results, source.prior)
-    header = [f"cosim identify {__version__}: measured on {source.label} at "
-              f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",
-              "Paste into a plant file, or pass as `cosim run --identified FILE` / `cosim analyze --identified FILE`.",
-              "Uncertainties are one standard deviation of the fits; identified.json has every number."]
-    toml = report.toml_text(plant, source.kind, results, header)
-    if out is None:
-        return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
-    np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
-                                                  for k, v in r.data.items()})
-    wall = time.perf_counter() - started
-    data = {
-        "cosim_version": __version__, "plant": source.label, "kind": source.kind,
-        "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
-        "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
-        "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
-        "status": report.identification_status(results), "warnings": report.identification_warnings(results),
-        "simulated_s": sum(r.simulated_s for r in records.values()),
-        "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
-    }
-    report.write_text_atomic(out / "identified.toml", toml)
-    from cosim.results.files import write_json_atomic
+        plant = report.identified_plant(results, source.prior)
+        header = [f"cosim identify {__version__}: measured on {source.label} at "
+                  f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",
+                  "Paste into a plant file, or pass as `cosim run --identified FILE` / `cosim analyze --identified "
+                  "FILE`.",
+                  "Uncertainties are one standard deviation of the fits; identified.json has every number."]
+        toml = report.toml_text(plant, source.kind, results, header)
+        if out is None:
+            return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
+        np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
+                                                      for k, v in r.data.items()})
+        wall = time.perf_counter() - started
+        data = {
+            "cosim_version": __version__, "plant": source.label, "kind": source.kind,
+            "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
+            "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
+            "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
+            "status": report.identification_status(results), "warnings": report.identification_warnings(results),
+            "simulated_s": sum(r.simulated_s for r in records.values()),
+            "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
+        }
+        report.write_text_atomic(out / "identified.toml", toml)
+        from cosim.results.files import write_json_atomic
 
-    write_json_atomic(out / "identified.json", data)
-    (out / "identified.json").chmod(0o644)
-    if plot:
-        report.plot_bode(out / "bode.png", results)
-        report.plot_friction(out / "friction.png", results)
-        report.plot_timeseries(out / "timeseries.png", records)
+        write_json_atomic(out / "identified.json", data)
+        (out / "identified.json").chmod(0o644)
+        bar.advance(written="identified.toml, identified.json, experiments.npz")
+        if plot:
+            for name, draw, what in (("bode.png", report.plot_bode, results),
+                                     ("friction.png", report.plot_friction, results),
+                                     ("timeseries.png", report.plot_timeseries, records)):
+                draw(out / name, what)
+                bar.advance(plot=name)
     return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
 
 

@@ -38,6 +38,20 @@ def display_enabled(stream: TextIO | None = None) -> bool:
         return False
 
 
+#: Width of the bar on a terminal that reports no width (a serial console, some CI runners, a fresh pty).
+FALLBACK_COLUMNS = 80
+
+
+def terminal_columns(stream: TextIO) -> int | None:
+    """``None`` where the bar can follow the terminal's width, else the width to draw with: a terminal that
+    reports a width under 20 columns (0 included) is drawn :data:`FALLBACK_COLUMNS` wide."""
+    try:
+        columns = os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return None
+    return None if columns >= 20 else FALLBACK_COLUMNS
+
+
 class Progress:
     """A bar for ``total`` units of work (steps, runs, cases, evaluations).
 
@@ -65,8 +79,9 @@ class Progress:
         if enabled and display_enabled(stream):
             from tqdm import tqdm  # imported only when a bar is drawn: short commands stay fast
 
+            width = terminal_columns(stream)
             self._bar = tqdm(total=total, desc=desc, unit=unit, file=stream, delay=delay_s, leave=False,
-                             dynamic_ncols=True, mininterval=0.2)
+                             dynamic_ncols=width is None, ncols=None if width is None else width, mininterval=0.2)
 
     @property
     def shown(self) -> bool:

@@ -239,6 +239,16 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                       result: dict[str, Any], traces_by_view: dict[str, list[CircleTrace]]) -> int:
     """Run each direction, evaluate both views into ``result`` and ``traces_by_view``; write the direction
     tables and plots into ``staging`` (``None``: write nothing)."""
+    from cosim.results.progress import Progress
+
+    stages = len(test.directions) + 1 + (0 if staging is None else 1 + (2 if test.run.plot else 0))
+    with Progress(stages, "circular-test", unit="stage", enabled=test.run.progress) as bar:
+        return _stages(test, staging, windows, result, traces_by_view, bar)
+
+
+def _stages(test: CircularTest, staging: Path | None, windows: dict[str, EvaluationWindow], result: dict[str, Any],
+            traces_by_view: dict[str, list[CircleTrace]], bar) -> int:
+    """The runs, the evaluation, the tables and the plots of :func:`_run_and_evaluate`, each a stage of ``bar``."""
     reports: dict[str, RunReport] = {}
     result["runs"] = {}
     for direction in test.directions:
@@ -247,8 +257,9 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
         config = dataclasses.replace(test.run, trajectory=test.trajectory_spec(direction),
                                      out=None if staging is None else staging / direction,
                                      stop_time_s=math.ceil(window.end_s / step - 1e-9) * step + step,
-                                     timeseries_format="csv")
+                                     timeseries_format="csv", progress=False)  # the test's bar shows it
         report = run(config)
+        bar.advance(run=direction)
         reports[direction] = report
         result["runs"][direction] = {"folder": direction, "status": report.summary.get("status"),
                                      "evaluated_from_s": window.start_s, "evaluated_to_s": window.end_s}
@@ -277,10 +288,12 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                                      "those of the feedback signals"))
     result.update(evaluated["tool_point"][1])
     result["feedback"] = {"source": "x, y (the position feedback, ISO 230-4 Annex E)", **evaluated["feedback"][1]}
+    bar.advance(evaluated="ISO 230-4 and diagnostics")
     if staging is None:
         return 0
     for direction in test.directions:
         _write_direction_csv(staging / direction / "circular.csv", data[direction], test.nominal, has_tool_point)
+    bar.advance(written="circular.csv")
     if test.run.plot:
         from cosim.results.plots_polar import plot_polar
 
@@ -292,6 +305,7 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                      f"R {test.radius_m * 1e3:g} mm, F {test.feed_m_s * 1e3:g} mm/s")
             scale = plot_polar(traces, test.nominal, staging / name, title, figures, test.polar_scale_um)
             result["plots"].append({"file": name, "view": view, "um_per_division": scale})
+            bar.advance(plot=name)
     return 0
 
 

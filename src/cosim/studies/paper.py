@@ -174,8 +174,9 @@ def write_table(results: dict[PaperRun, dict[str, Any]], out: Path) -> tuple[Pat
     return csv_path, md_path
 
 
-def write_figures(out: Path, plant: str = "linear") -> list[Path]:
-    """The paper's Figs. 4-9 for ``plant``: path, tracking error, contour error for each case."""
+def write_figures(out: Path, plant: str = "linear", progress: Progress | None = None) -> list[Path]:
+    """The paper's Figs. 4-9 for ``plant``: path, tracking error, contour error for each case; ``progress``
+    advances by one per case drawn."""
     from cosim.results import plots
 
     from cosim.trajectories import canonical_circle
@@ -194,6 +195,8 @@ def write_figures(out: Path, plant: str = "linear") -> list[Path]:
         for k, path in enumerate(drawn):  # path, tracking error, contour error: the paper's order
             paths.append(path.replace(path.with_name(f"fig{number + k}-{path.name}")))
         number += 3
+        if progress is not None:
+            progress.advance(figures=f"{plant}, {case}")
     return paths
 
 
@@ -212,14 +215,13 @@ def paper(fmu: Path, out: Path, jobs: int | None = None, figures: bool = True) -
         staging = folder.staging
         state: dict[str, Any] = {"status": "running", "runs": runs, "table": "table1.csv"}
         try:
-            with Progress(runs + (len(PLANTS) if figures else 0), "paper", unit="step") as bar:
+            with Progress(runs + (len(PLANTS) * len(CASES) if figures else 0), "paper", unit="step") as bar:
                 results = run_all(fmu, staging, jobs, progress=bar)
                 bar.print(format_table(results))
                 write_table(results, staging)
                 if figures:
                     for plant in PLANTS:
-                        write_figures(staging, plant)
-                        bar.advance()
+                        write_figures(staging, plant, progress=bar)
         except BaseException as exc:
             for png in staging.glob("*.png"):  # half a set of figures is no result
                 png.unlink()
