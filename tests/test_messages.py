@@ -113,3 +113,18 @@ def test_check_names_a_metric_as_its_value_is_shown(tmp_path, capsys, monkeypatc
     assert main(["check", str(REPO / "ci" / "circle_nominal_p.toml"), "--out", "chk"]) == 0
     out = capsys.readouterr().out
     assert "contour_error_mean " in out and "_mm " not in out and " µm" in out
+
+
+def test_a_run_that_draws_no_plots_says_why(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "open"
+    assert main(["run", "--controller", "none", "--stop-time", "0.1", "--out", str(out)]) == 0
+    assert "no plots: an open-loop run has no reference to draw its path against" in capsys.readouterr().out
+    assert "open-loop" in json.loads((out / "summary.json").read_text())["plots_not_drawn"]
+    assert not list(out.glob("*.png"))
+    out = tmp_path / "npy"
+    assert main(["run", "--stop-time", "0.1", "--timeseries", "npy", "--out", str(out)]) == 0
+    assert "no plots: the plots are drawn from timeseries.csv" in capsys.readouterr().out
+    assert main(["run", "--stop-time", "0.1", "--timeseries", "npy", "--no-plot", "--out", str(out)]) == 0
+    assert "no plots" not in capsys.readouterr().out  # not asked for

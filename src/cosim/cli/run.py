@@ -90,6 +90,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   f"max {s['contour_error_true_max_mm'] * 1e3:.3f} um")
     elif s.get("controller") is not None and result.ok:
         print("no sample fell in the error window (the motion after the dwell): no error statistics")
+    if s.get("plots_not_drawn") and result.ok:
+        print(f"no plots: {s['plots_not_drawn']}")
     if not result.ok:
         print(f"cosim: error: {result.error}", file=sys.stderr)
         if result.kept_previous:

@@ -519,13 +519,28 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         summary.update(complete=False, timeseries_error=recorder.error)
     if out is None:
         return RunReport(config, outcome, summary, out, timeseries=recorder.timeseries())
+    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
+    unplotted = None if not config.plot or interrupted else _why_no_plots(config, trajectory, recorder.rows_written)
+    if unplotted:
+        summary["plots_not_drawn"] = unplotted
     write_json_atomic(out / "summary.json", summary)
     report = RunReport(config, outcome, summary, out)
-    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
-    if (config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None
-            and not interrupted):
+    if config.plot and not interrupted and unplotted is None:
         _plot(report)
     return report
+
+
+def _why_no_plots(config: RunConfig, trajectory, rows: int) -> str | None:
+    """Why a run that asked for plots gets none, or None if it gets them."""
+    if trajectory is None:
+        return ("an open-loop run has no reference to draw its path against; its signals are in "
+                f"timeseries.{config.timeseries_format}" if config.timeseries_format != "none" else
+                "an open-loop run has no reference to draw its path against")
+    if config.timeseries_format != "csv":
+        return f"the plots are drawn from timeseries.csv, and this run wrote --timeseries {config.timeseries_format}"
+    if rows <= 1:
+        return "fewer than two rows were recorded"
+    return None
 
 
 def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source: str) -> list[str]:
