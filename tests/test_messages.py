@@ -128,3 +128,22 @@ def test_a_run_that_draws_no_plots_says_why(tmp_path, capsys):
     assert "no plots: the plots are drawn from timeseries.csv" in capsys.readouterr().out
     assert main(["run", "--stop-time", "0.1", "--timeseries", "npy", "--no-plot", "--out", str(out)]) == 0
     assert "no plots" not in capsys.readouterr().out  # not asked for
+
+
+def test_the_circular_test_table_is_aligned_and_says_when_it_has_no_tool_point(tmp_path):
+    from cosim.studies.circular_test import format_table
+
+    figures = {"circular_deviation_cw_um": 543.878, "radial_deviation_max_um": 415.092,
+               "radial_deviation_min_um": -128.796, "squareness_um_per_m": 48.231,
+               "uncertainty_um": {"squareness_um_per_m": 0.559}, "not_resolved": {"backlash_x_um": "no fit"}}
+    result = {"status": "completed", **figures, "feedback": dict(figures),
+              "tool_point_source": "x, y: the plant outputs no x_true, y_true, so ..."}
+    lines = format_table(result).splitlines()
+    given = ("circular deviation G, CW [", "radial deviation F (max", "radial deviation F (min)", "squareness")
+    points = {line.index(".") for line in lines if line.startswith(given)}
+    assert len(points) == 1  # the decimal points of the first column line up, the longest label included
+    assert lines[0].rstrip().endswith("feedback") and "tool point*" in lines[0]
+    assert "* the plant outputs no tool point (x_true, y_true): this column repeats the feedback" in lines
+    result["tool_point_source"] = "x_true, y_true (the plant's tool point)"
+    text = format_table(result)
+    assert "tool point*" not in text and "repeats the feedback" not in text

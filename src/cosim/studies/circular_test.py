@@ -391,9 +391,19 @@ def format_table(result: dict) -> str:
             ("least-squares centre offset Y", "lsc_centre_offset_y_um", "µm"),
             ("cyclic error X", "cyclic_error_x_um", "µm"), ("cyclic error Y", "cyclic_error_y_um", "µm")]
     fb = result.get("feedback", {})
-    lines = [f"{'':52} {'tool point':>22} {'feedback':>22}"]
-    for label, key, unit in rows:
-        lines.append(f"{label + ' [' + unit + ']':52} {_figure(result, key):>22} {_figure(fb, key):>22}")
+    no_tool_point = str(result.get("tool_point_source", "")).startswith("x, y")
+    labels = [f"{label} [{unit}]" for label, _, unit in rows]
+    cells = [[*_figure_cells(result, key), *_figure_cells(fb, key)] for _, key, _ in rows]
+    width = max(map(len, labels))
+    widths = [max(len(row[k]) for row in cells) for k in range(4)]
+    view_widths = [widths[0] + 1 + widths[1], widths[2] + 1 + widths[3]]
+    heads = ["tool point" + ("*" if no_tool_point else ""), "feedback"]
+    lines = [f"{'':{width}}  {heads[0]:>{view_widths[0]}}  {heads[1]:>{view_widths[1]}}".rstrip()]
+    for label, (v1, u1, v2, u2) in zip(labels, cells):
+        lines.append(f"{label:{width}}  {v1:>{widths[0]}} {u1:<{widths[1]}}  {v2:>{widths[2]}} {u2:<{widths[3]}}"
+                     .rstrip())
+    if no_tool_point:
+        lines.append("* the plant outputs no tool point (x_true, y_true): this column repeats the feedback")
     for view, figures in (("tool point", result), ("feedback", fb)):
         for key, reason in (figures.get("not_resolved") or {}).items():
             lines.append(f"not resolved, {view}, {key}: {reason}")
@@ -405,13 +415,13 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _figure(figures: dict, key: str) -> str:
-    """A figure with its 3-sigma uncertainty where it has one, or why it was not resolved."""
+def _figure_cells(figures: dict, key: str) -> tuple[str, str]:
+    """A figure as (value, ``± 3 sigma`` or empty), or ("not resolved", "")."""
     if key in (figures.get("not_resolved") or {}):
-        return "not resolved"
+        return "not resolved", ""
     sigma = (figures.get("uncertainty_um") or {}).get(key)
     text = _fmt(figures.get(key))
-    return text if sigma is None or text == "-" else f"{text} ± {_fmt(3 * sigma)}"
+    return text, "" if sigma is None or text == "-" else f"± {_fmt(3 * sigma)}"
 
 
 def _fmt(value: Any) -> str:
