@@ -103,3 +103,41 @@ def test_a_grid_with_scenario_as_an_axis_is_a_heat_map(tmp_path, monkeypatch):
     calls.clear()
     plot_sweep(rows, ["scenario", "J_scale"], tmp_path)
     assert calls[0] == (3, 2)
+
+
+# -- labels and titles ------------------------------------------------------------------------------------------
+def test_titles_break_between_phrases():
+    from cosim.results.plots import wrap_title
+
+    title = "DC disturbance, no modelling error; two-mass plant with friction and backlash - contour error"
+    lines = wrap_title(title, 60).splitlines()
+    assert lines == ["DC disturbance, no modelling error;",
+                     "two-mass plant with friction and backlash - contour error"]
+    assert wrap_title("short title", 60) == "short title"
+    assert max(map(len, wrap_title("a" * 50 + " " + "b" * 50, 60).splitlines())) <= 60
+
+
+def test_an_error_panel_scaled_to_the_window_says_what_it_cuts():
+    from cosim.results.plots import run_figures
+
+    t = np.linspace(0.0, 2.0, 2001)
+    error = np.where(t < 0.5, 300e-6, 2e-6)  # a start transient of 300 µm, then 2 µm in the window
+    run = {"time": t, "x_ref": np.cos(t), "y_ref": np.sin(t), "x": np.cos(t), "y": np.sin(t),
+           "tracking_error": error, "contour_error": error}
+    figures = run_figures({"2DOF": run}, "case", window_s=(0.5, 2.0))
+    texts = [text.get_text() for ax in figures["contour_error"].get_axes() for text in ax.texts]
+    assert any("cut at the top: 2DOF reaches 300 µm outside the evaluation window" in text for text in texts)
+    figures = run_figures({"2DOF": run}, "case", window_s=(0.0, 2.0))
+    assert not [text for ax in figures["contour_error"].get_axes() for text in ax.texts]
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_friction_axis_ticks_keep_clear_of_zero():
+    from cosim.identification.report import symlog_ticks
+
+    assert symlog_ticks(0.55, 128.0) == [-100.0, -10.0, 0.0, 10.0, 100.0]
+    assert symlog_ticks(0.04, 5.0) == [-1.0, -0.1, 0.0, 0.1, 1.0]
+    ticks = symlog_ticks(0.3, 50.0)
+    assert all(t == 0 or abs(t) >= 0.6 for t in ticks)

@@ -355,11 +355,21 @@ def plot_bode(path: Path, results: dict[str, AxisIdentification]) -> None:
     plt.close(fig)
 
 
+def symlog_ticks(linthresh: float, largest: float) -> list[float]:
+    """Ticks of a symmetric log axis: 0 and the decades from the first one at least twice ``linthresh`` (so that
+    none crowds 0) up to ``largest``, both signs."""
+    first = math.ceil(math.log10(2 * linthresh))
+    last = math.floor(math.log10(largest)) if largest > 0 else first
+    decades = [10.0 ** k for k in range(first, max(first, last) + 1)]
+    return [-d for d in reversed(decades)] + [0.0] + decades
+
+
 def plot_friction(path: Path, results: dict[str, AxisIdentification]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, len(results), figsize=(6.5 * len(results), 4.5), squeeze=False)
     for col, (name, r) in enumerate(results.items()):
@@ -372,6 +382,9 @@ def plot_friction(path: Path, results: dict[str, AxisIdentification]) -> None:
         ax.errorbar(v * 1e3, fr.points.force_N, yerr=fr.points.force_std_N, fmt="o", ms=4, label="jogs (measured)")
         ax.plot(dense * 1e3, fr.force_N(dense), "-", lw=1, label="fitted")
         ax.set_xscale("symlog", linthresh=vmin * 1e3)
+        ticks = symlog_ticks(vmin * 1e3, vmax * 1e3)  # 0 and whole decades clear of it: no labels collide
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         text = f"Coulomb {fr.coulomb.value:.3g} N"
         if fr.static is not None:
             text += f", static {fr.static.value:.3g} N, Stribeck {fr.stribeck_velocity.value * 1e3:.3g} mm/s"

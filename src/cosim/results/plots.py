@@ -16,6 +16,7 @@ runs are decimated for drawing (keeping every peak of the error curves).
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -319,7 +320,7 @@ def _path_figure(runs: dict[str, dict[str, np.ndarray]], title: str,
                      ylabel=f"contour error [{unit}] (+ left of the direction of travel)", title="deviation from the path")
             line.grid(True, alpha=0.3)
             line.legend(fontsize=7)
-    fig.suptitle(textwrap.fill(title, 60 + 45 * len(groups)))
+    fig.suptitle(wrap_title(title, 60 + 45 * len(groups)))
     return fig
 
 
@@ -359,13 +360,41 @@ def _error_figure(runs: dict[str, dict[str, np.ndarray]], column: str, label: st
                 t, y = envelope_decimate(runs[name]["time"], np.abs(runs[name]["contour_error_estimate"]) * scale)
                 ax.plot(t, y, lw=0.8, ls="--", color=colours[name], label=f"{name}: |eq. 12 estimate|")
         if window_s is not None and worst > 0:
-            ax.set_ylim(0, 1.15 * worst * scale)
+            top = 1.15 * worst * scale
+            ax.set_ylim(0, top)
+            cut = {name: peak for name in group if (peak := _peak(runs[name], values[name], column) * scale) > top}
+            if cut:  # the scale is the evaluation window's: say what it leaves out
+                ax.text(0.99, 0.97, "cut at the top: " + ", ".join(f"{name} reaches {peak:.3g} {unit}" for name, peak
+                                                                   in cut.items()) + " outside the evaluation window",
+                        transform=ax.transAxes, ha="right", va="top", fontsize=7, color="0.25",
+                        bbox=dict(facecolor="white", edgecolor="0.7", alpha=0.9))
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
-    axes[0, 0].set_title(textwrap.fill(title, 80), fontsize=10)
+    axes[0, 0].set_title(wrap_title(title, 80), fontsize=10)
     return fig
+
+
+def _peak(data: Mapping[str, np.ndarray], values: np.ndarray, column: str) -> float:
+    """The largest magnitude a run's curves of ``column`` reach over the whole run [m]."""
+    peaks = [float(np.nanmax(np.abs(values)))] if values.size else [0.0]
+    if column == "contour_error" and "contour_error_estimate" in data:
+        peaks.append(float(np.nanmax(np.abs(data["contour_error_estimate"]))))
+    return max(peaks)
+
+
+def wrap_title(title: str, width: int) -> str:
+    """``title`` on lines of at most ``width`` characters, broken only between its phrases (after ``;``, ``,``
+    or around `` - ``), and inside a phrase only if the phrase alone is too long."""
+    phrases = [p for p in re.split(r"(?<=[;,])\s+|\s+(?=- )", title) if p]
+    lines: list[str] = []
+    for phrase in phrases:
+        if lines and len(lines[-1]) + 1 + len(phrase) <= width:
+            lines[-1] += " " + phrase
+        else:
+            lines += textwrap.wrap(phrase, width) or [""]
+    return "\n".join(lines)
 
 
 def plot_comparison(runs: Mapping[str, RunSource], out_dir: str | Path, title: str = "",
