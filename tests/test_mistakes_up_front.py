@@ -30,6 +30,7 @@ def error_of(capsys) -> str:
     (["--grid", "scenario=nominal,dc_disturbanc"], 2, ["scenario='dc_disturbanc'", "'dc_disturbance'"]),
     (["--grid", "controller.tau_s=0.01,-1"], 2, ["controller.tau_s=-1", "tau_s must be > 0"]),
     (["--grid", "J_scale=1", "--stop-time", "0"], 2, ["--stop-time must be a positive number"]),
+    (["--grid", "J_scale=1", "--stop-time", "2e5"], 2, ["more than the limit of 1e+08", "--max-steps 200000000"]),
 ])
 def test_a_sweep_with_a_mistake_runs_no_point_and_keeps_the_previous_sweep(tmp_path, monkeypatch, capsys, options,
                                                                          code, words):
@@ -45,6 +46,15 @@ def test_a_sweep_with_a_mistake_runs_no_point_and_keeps_the_previous_sweep(tmp_p
         assert word in err
     assert (previous / "sweep.csv").read_text() == before
     assert json.loads((previous / "summary.json").read_text())["status"] == "completed"
+
+
+def test_every_option_a_sweep_message_names_is_a_sweep_option(capsys):
+    """The step budget's advice names --stop-time, --step and --max-steps: sweep has each."""
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = capsys.readouterr().out
+    for option in ("--stop-time", "--step", "--max-steps", "--grid", "--random"):
+        assert option in text
 
 
 def test_a_sweep_that_varies_nothing_is_refused(tmp_path, monkeypatch, capsys):

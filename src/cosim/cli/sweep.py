@@ -49,6 +49,8 @@ def register_cli(subparsers) -> None:
     p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS",
                    help="end a point that runs longer than SECONDS (its worker process is killed; recorded as "
                         "timed out)")
+    p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
+                   help="allow runs of more than 10^8 communication steps each (up to N)")
     p.add_argument("--max-points", type=int, metavar="N", help="allow a sweep of more than 100000 points (up to N)")
     p.add_argument("--out", type=Path, default=Path("results/sweep"), metavar="OUT",
                    help="result folder: sweep.csv, sweep.parquet, the plot, runs/ (default %(default)s)")
@@ -60,7 +62,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from cosim.config import choose_plant, load_config, parse_assignments
 
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
-    for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s"):
+    for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s", "max_steps"):
         if getattr(args, name) is not None:
             fields[name] = getattr(args, name)
     choose_plant(fields, args.fmu, args.plant)

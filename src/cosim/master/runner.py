@@ -251,6 +251,11 @@ def check_options(config: RunConfig) -> None:
                                                and math.isfinite(config.stop_time_s) and config.stop_time_s > 0):
         raise ConfigError(f"--stop-time must be a positive number of seconds, got {config.stop_time_s!r}; leave it "
                           "out to run one pass of the trajectory")
+    if config.stop_time_s is not None:
+        ratio = config.stop_time_s / config.step_s
+        steps = round(ratio) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else math.ceil(ratio)
+        check_step_budget(steps, config.max_steps, MAX_STEPS, "the run",
+                          "shorten --stop-time or lengthen --step")
     _sample_time_s(config)
     if config.timeout_s is not None and not config.isolate:
         raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
