@@ -147,3 +147,15 @@ def test_the_circular_test_table_is_aligned_and_says_when_it_has_no_tool_point(t
     result["tool_point_source"] = "x_true, y_true (the plant's tool point)"
     text = format_table(result)
     assert "tool point*" not in text and "repeats the feedback" not in text
+
+
+@pytest.mark.parametrize("spec, words", [("circle:feed=-0.2", "trajectory circle: feed = -0.2 is out of range"),
+                                         ("circle:feed_m_s=-0.2", "trajectory circle: feed_m_s = -0.2 is out"),
+                                         ("square:side=1e4", "trajectory square: side = 10000.0 is out of range")])
+def test_trajectory_value_errors_name_the_key_as_written(spec, words):
+    from cosim.errors import ConfigError
+    from cosim.trajectories import from_spec
+
+    with pytest.raises(ConfigError) as error:
+        from_spec(spec)
+    assert words in str(error.value)

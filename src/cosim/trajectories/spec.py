@@ -25,6 +25,7 @@ A dict spec has the same keys plus ``kind`` (or ``file``): ``{"kind": "circle", 
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
 from typing import Any, Callable
 
@@ -197,6 +198,19 @@ def _parse_string(spec: str) -> tuple[str, dict[str, str]]:
     return name, params
 
 
+def _in_user_keys(message: str, kind: str, params: dict[str, Any]) -> str:
+    """A builder's message with its argument names (``feed_m_s``) replaced by the keys as the spec wrote them
+    (``feed``)."""
+    table = KEYS[kind]
+    by_alias = {k + _unit_suffix(u): k for k, (u, _, _) in table.items()}
+    for key in params:
+        name = key if key in table else by_alias.get(key)
+        if name is not None:
+            argument = name + _unit_suffix(table[name][0])
+            message = re.sub(rf"\b{re.escape(argument)}\b", key, message)
+    return message.replace("trajectory: ", f"trajectory {kind}: ", 1)
+
+
 def _convert(kind: str, params: dict[str, Any], spec: Any) -> dict[str, Any]:
     table = KEYS[kind]
     by_alias = {k + _unit_suffix(u): k for k, (u, _, _) in table.items()}
@@ -298,6 +312,9 @@ def from_spec(spec: str | dict) -> Trajectory:
         raise ConfigError(f"a trajectory spec is a string or a dict, not {type(spec).__name__}")
     kind, file = _kind_of(name)
     converted = _convert(kind, params, spec)
-    traj = _build(kind, file, converted)
+    try:
+        traj = _build(kind, file, converted)
+    except ConfigError as exc:
+        raise ConfigError(_in_user_keys(str(exc), kind, params)) from None
     traj.spec = spec if isinstance(spec, str) else dict(spec)
     return traj
