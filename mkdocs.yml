@@ -57,6 +57,7 @@ nav:
       - Sweeps: sweep.md
       - Reference cases in CI: check.md
       - Reliability: reliability.md
+      - Mistakes caught up front: mistakes.md
       - Building FMUs: building-fmus.md
       - Speed and memory: fast-path.md
   - Reference:
