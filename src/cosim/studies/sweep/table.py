@@ -89,7 +89,7 @@ def plot_sweep(rows: list[dict[str, Any]], names: Sequence[str], out: Path,
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.figure import Figure
 
-    names = list(names)
+    names = [n for n in names if all(r.get(n) is not None for r in rows)]  # a name every point has
     numeric = [n for n in names if all(isinstance(r.get(n), (int, float)) and not isinstance(r.get(n), bool)
                                        for r in rows)]
     finished = [r for r in rows if r.get("status") == "completed" and _finite(r.get(metric))]
