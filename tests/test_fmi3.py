@@ -153,7 +153,7 @@ def test_a_check_case_runs_on_the_fmi3_build(builds, tmp_path, capsys):
                     '[limits]\ncontour_error_max_mm = { max = 0.5 }\ntracking_error_mean_mm = { max = 0.001 }\n')
     assert main(["check", str(case.parent), "--out", str(tmp_path / "check")]) == 1  # the second limit fails
     out = capsys.readouterr().out
-    assert "contour_error_max_mm" in out and "tracking_error_mean_mm" in out
+    assert "contour_error_max " in out and "tracking_error_mean " in out  # named as shown, in µm
 
 
 def test_plant_check_of_an_fmi3_plant_file(builds, tmp_path, capsys):
