@@ -50,8 +50,10 @@ nav:
   - Guides:
       - Controllers: controllers.md
       - Bring your own FMU: own-fmu.md
+      - Vendor systems: vendor.md
       - The plant model: plant.md
       - Identifying a plant: identify.md
+      - Tuning the controller: tune.md
       - Run health: run-health.md
       - Circular test: circular-test.md
       - Sweeps: sweep.md

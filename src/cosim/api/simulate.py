@@ -149,6 +149,7 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
              stop_time_s: float | None = None, out: str | Path | None = None,
              controller_sample_time_s: float | None = None, input_csv: str | Path | None = None,
              plot: bool = True, timeseries: str = "csv", isolate: bool = False, timeout_s: float | None = None,
+             interface: str | None = None, tolerance: float | None = None,
              max_steps: int | None = None, progress: bool = False) -> Result:
     """Run one co-simulation, as ``cosim run`` does, and return its time series and summary.
 
@@ -176,7 +177,9 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     identified : str or Path, optional
         An ``identified.toml`` of :func:`cosim.identify`: the controller's nominal model and mechanics.
     tuned : str or Path, optional
-        A ``tuned.toml`` of the coming ``cosim tune``; not available yet.
+        A ``tuned.toml`` of :func:`cosim.tune`: its preset (``controller`` may be left at its default) with its
+        tuned parameters (``controller_params`` override them) and its identified model. Not with
+        ``identified``.
     step_s : float
         Communication step [s].
     stop_time_s : float, optional
@@ -196,6 +199,11 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
         Run the FMU in a child process, so that its crash or hang becomes a failed run.
     timeout_s : float, optional
         With ``isolate``: wall-clock limit of the run [s].
+    interface : {"cs", "me"}, optional
+        ``"me"`` runs a Model Exchange interface although the FMU has Co-Simulation too (default: CS where there
+        is one).
+    tolerance : float, optional
+        Relative tolerance of the Model Exchange solver (default 1e-6).
     max_steps : int, optional
         Allow a run of more than 10^8 communication steps (up to this many).
     progress : bool
@@ -212,8 +220,6 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
     cosim.errors.CosimError
         A problem found before the first step: a bad option (:class:`~cosim.errors.ConfigError`), FMU file,
         variable, or result folder; each subclass carries its exit code.
-    NotImplementedError
-        ``tuned`` is given (``cosim tune`` is not built yet).
     """
     from cosim.master.runner import run
 
@@ -222,6 +228,7 @@ def simulate(*, fmu: str | Path | None = None, plant: str | Path | None = None,
                         identified=identified, tuned=tuned, step_s=step_s, stop_time_s=stop_time_s, out=out,
                         controller_sample_time_s=controller_sample_time_s, input_csv=input_csv, plot=plot,
                         timeseries_format=timeseries, isolate=isolate, timeout_s=timeout_s, max_steps=max_steps,
+                        interface=interface, tolerance=tolerance,
                         progress=progress)
     return result_of(run(config))
 
@@ -234,14 +241,11 @@ def run_config(*, fmu: str | Path | None = None, plant: str | Path | None = None
     ------
     cosim.errors.ConfigError
         Both ``fmu`` and ``plant``, or a controller that is neither a name, a path nor a ``Controller`` subclass.
-    NotImplementedError
-        ``tuned`` is given.
     """
     from cosim.master.runner import RunConfig
 
     if tuned is not None:
-        raise NotImplementedError("tuned= needs the tuned.toml of `cosim tune`, which is not built yet (issue 24); "
-                                  "pass the tuned gains as controller_params instead")
+        fields["tuned"] = Path(tuned)
     if fmu is not None and plant is not None:
         raise ConfigError("give either fmu or plant (the plant file names its FMUs), not both")
     controller = fields.get("controller")

@@ -65,8 +65,18 @@ class FmuArchive:
         FMI 2.0 nor FMI 3.0, or (with ``runnable``) has a problem of :attr:`run_problems`.
     """
 
-    def __init__(self, path: str | Path, runnable: bool = True) -> None:
+    def __init__(self, path: str | Path, runnable: bool = True, interface: str | None = None,
+                 tolerance: float | None = None) -> None:
         self.path = Path(path)
+        if interface not in (None, "cs", "me"):
+            raise FmuFileError(f"the interface must be 'cs' (Co-Simulation) or 'me' (Model Exchange), got "
+                               f"{interface!r}")
+        if tolerance is not None and not (isinstance(tolerance, (int, float)) and 0.0 < tolerance < 1.0):
+            raise FmuFileError(f"the Model Exchange tolerance must be a number between 0 and 1, got {tolerance!r}")
+        #: The interface asked for (``None``: Co-Simulation where there is one, else Model Exchange).
+        self.requested_interface = interface
+        #: The relative tolerance of the Model Exchange solver (``None``: its default).
+        self.tolerance = tolerance
         self._unzip_dir: Path | None = None
         self._instances = 0
         self._check_file()
@@ -74,9 +84,15 @@ class FmuArchive:
         self.fmi_version = str(self.model_description.fmiVersion)
         self.variables: dict[str, Variable] = read_variables(self.model_description)
         self._check_value_references()
+        #: The interface a run uses: ``"cs"``, ``"me"``, or ``None`` if the FMU has neither asked for.
+        self.interface = self._choose_interface()
         self.run_problems = self._run_problems()
         if runnable and self.run_problems:
             raise FmuFileError(f"{self.path}: " + " ".join(self.run_problems))
+        self.run_warnings = self._run_warnings()
+        if runnable:
+            for warning in self.run_warnings:
+                log.warning("%s: %s", self.path.name, warning)
 
     # -- checks ----------------------------------------------------------------------------------
     def _check_file(self) -> None:
@@ -172,28 +188,32 @@ class FmuArchive:
                                    f"({', '.join(str(v.start) for v in variables if v.start is not None)}). "
                                    "Re-export the FMU or fix its modelDescription.xml.")
 
+    def _choose_interface(self) -> str | None:
+        md = self.model_description
+        if self.requested_interface == "me":
+            return "me" if md.modelExchange is not None else None
+        if self.requested_interface == "cs" or md.coSimulation is not None:
+            return "cs" if md.coSimulation is not None else None
+        return "me" if md.modelExchange is not None else None
+
     def _run_problems(self) -> list[str]:
-        """What stops a Co-Simulation run of this FMU on this machine, each with what to ask for."""
+        """What stops a run of this FMU on this machine, each with what to ask for."""
         md = self.model_description
         version = "FMI 3.0" if self.fmi_major == 3 else "FMI 2.0"
-        cs = md.coSimulation
-        if cs is None:
-            others = [name for name, kind in (("Model-Exchange", md.modelExchange),
-                                              ("Scheduled-Execution", getattr(md, "scheduledExecution", None)))
+        if self.interface is None:
+            if self.requested_interface == "me":
+                return ["it has no Model Exchange interface (--interface me asks for one); drop --interface me "
+                        "to run its Co-Simulation interface."]
+            if self.requested_interface == "cs" and md.modelExchange is not None:
+                return ["it has no Co-Simulation interface (--interface cs asks for one); its Model Exchange "
+                        "interface runs without --interface cs."]
+            others = [name for name, kind in (("Scheduled-Execution", getattr(md, "scheduledExecution", None)),)
                       if kind is not None]
             kind = f"only a {' and a '.join(others)} interface" if others else "no interface at all"
-            return [f"it has {kind}: cosim steps Co-Simulation FMUs, which carry their own solver. Ask for (or "
-                    f"export) a {version} Co-Simulation FMU (in most tools a checkbox 'Co-Simulation' next to "
-                    "'Model Exchange')."]
+            return [f"it has {kind}: cosim steps Co-Simulation and Model Exchange FMUs. Ask for (or export) a "
+                    f"{version} Co-Simulation or Model Exchange FMU."]
+        cs = md.coSimulation if self.interface == "cs" else md.modelExchange
         problems = []
-        if cs.needsExecutionTool:
-            hint = ("It was built with pythonfmu: rebuild it with `--no-external-tool` (e.g. `pythonfmu build -f "
-                    "MODEL.py --no-external-tool`, or `pythonfmu3 build ...` for FMI 3.0), which packs the "
-                    "Python model into the FMU." if self._is_pythonfmu() else
-                    "Ask the vendor for a standalone Co-Simulation export (needsExecutionTool=false) that runs "
-                    "without the modelling tool.")
-            problems.append("it needs its modelling tool to run (needsExecutionTool=true), which cosim cannot "
-                            f"start. {hint}")
         library = f"binaries/{_platform(self.fmi_major)}/{cs.modelIdentifier}{_library_suffix()}"
         if library not in self._names:
             platforms = sorted({n.split("/")[1] for n in self._names if n.startswith("binaries/") and n.count("/") >= 2})
@@ -211,6 +231,26 @@ class FmuArchive:
                             "input clocks nor handle the events of output clocks. Ask for an export without clocks "
                             "(sample times folded into the communication step).")
         return problems
+
+    def _run_warnings(self) -> list[str]:
+        """What may stop a run of this FMU but need not: cosim tries it all the same."""
+        interface = self._interface()
+        if interface is None or not interface.needsExecutionTool:
+            return []
+        return ["it says needsExecutionTool=true (it may need its modelling tool, or for a pythonfmu build a "
+                "Python with pythonfmu, at run time); cosim runs it all the same."]
+
+    def instantiation_hint(self) -> str:
+        """What to try when the FMU refused to instantiate, from what it declares; empty if nothing."""
+        interface = self._interface()
+        if interface is None or not interface.needsExecutionTool:
+            return ""
+        if self._is_pythonfmu():
+            return (" It says needsExecutionTool=true: a pythonfmu or pythonfmu3 build needs, at run time, a Python "
+                    "with the pythonfmu package it was built with; install that, or rebuild the FMU with "
+                    "`--no-external-tool` (e.g. `pythonfmu build -f MODEL.py --no-external-tool`).")
+        return (" It says needsExecutionTool=true: start (or license) its modelling tool first, or ask the vendor "
+                "for a standalone export (needsExecutionTool=false).")
 
     def _is_pythonfmu(self) -> bool:
         return (self.model_description.generationTool or "").lower().startswith("pythonfmu")
@@ -236,6 +276,9 @@ class FmuArchive:
 
     def _interface(self):
         md = self.model_description
+        chosen = getattr(self, "interface", None)
+        if chosen == "me":
+            return md.modelExchange
         return md.coSimulation or md.modelExchange or getattr(md, "scheduledExecution", None)
 
     @property
@@ -279,8 +322,14 @@ class FmuArchive:
 
     def describe(self) -> dict[str, Any]:
         md = self.model_description
-        return {"file": str(self.path), "fmi_version": self.fmi_version, "guid": md.guid, "model_name": md.modelName,
-                "model_identifier": self.model_identifier, "generation_tool": md.generationTool}
+        described = {"file": str(self.path), "fmi_version": self.fmi_version, "guid": md.guid,
+                     "model_name": md.modelName, "model_identifier": self.model_identifier,
+                     "generation_tool": md.generationTool, "interface": self.interface}
+        if self.interface == "me":
+            from cosim.fmi.model_exchange import DEFAULT_TOLERANCE
+
+            described["tolerance"] = self.tolerance or DEFAULT_TOLERANCE
+        return described
 
     def info_text(self) -> str:
         """A human-readable listing of capabilities, variables and units (``cosim info``)."""
@@ -307,11 +356,17 @@ class FmuArchive:
                                                             ("step", de.stepSize), ("tolerance", de.tolerance))
                      if value is not None]
             lines.append(f"default exp.   {', '.join(given) if given else '(empty)'}")
+        if not self.run_problems:
+            lines.append("run as         " + ("Co-Simulation" if self.interface == "cs" else
+                                            "Model Exchange, integrated by CVode inside each step") +
+                         (" (--interface me: Model Exchange)" if self.interface == "cs" and md.modelExchange
+                          is not None else ""))
         if self.run_problems:
             lines.append("")
             lines.append("cosim cannot run this FMU here:")
             lines += [f"  - {p}" for p in self.run_problems]
-        elif self.fmi_major == 3:
+        lines += [f"warning        {w}" for w in self.run_warnings]
+        if not self.run_problems and self.fmi_major == 3 and self.interface == "cs":
             lines.append("run as         FMI 3.0 Co-Simulation in Step Mode (eventModeUsed=false, "
                          "earlyReturnAllowed=false)")
         lines.append("")

@@ -207,6 +207,10 @@ def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], sett
         toml = report.toml_text(plant, source.kind, results, header)
         if out is None:
             return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
+        from cosim.identification.responses import FRF_FILE, MeasuredResponse, save_measured
+
+        save_measured(out / FRF_FILE, {a: MeasuredResponse(r.frf.frequency_Hz, r.frf.table, r.frf.motor)
+                                       for a, r in results.items()})
         np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
                                                       for k, v in r.data.items()})
         wall = time.perf_counter() - started

@@ -72,6 +72,9 @@ class RunConfig:
         An ``identified.toml`` of ``cosim identify`` (or any file with its ``[nominal]`` and ``[mechanics]``
         tables): the controller's nominal model and mechanics, in place of the canonical model or the plant
         file's; ``nominal`` overrides apply on top.
+    tuned : Path or None
+        A ``tuned.toml`` of ``cosim tune``: its preset and parameters (``controller_params`` override them) and its
+        identified model, as ``identified`` would give it (give one of the two).
     controller_sample_time_s : float or None
         Controller sample time [s], a multiple of ``step_s``; ``None``: ``step_s``.
     input_csv : Path or None
@@ -93,6 +96,13 @@ class RunConfig:
         With ``isolate``: wall-clock limit of the run [s], for the FMU and the controller; ``None``: none.
     max_steps : int or None
         Allow a run of more than :data:`MAX_STEPS` communication steps (up to this many).
+    interface : str or None
+        ``"me"``: run the FMU's Model Exchange interface (integrated by CVode inside each step) although it
+        has Co-Simulation too; ``"cs"``: Co-Simulation only; ``None``: Co-Simulation where there is one. For a
+        plant file, the default of every ``[fmu.NAME]`` without an ``interface`` of its own.
+    tolerance : float or None
+        Relative tolerance of the Model Exchange solver (default
+        :data:`cosim.fmi.model_exchange.DEFAULT_TOLERANCE`); likewise the plant file's default.
     """
 
     fmu: Path = dataclasses.field(default_factory=bundled_fmu)
@@ -106,6 +116,7 @@ class RunConfig:
     controller_params: dict[str, Any] = dataclasses.field(default_factory=dict)
     nominal: dict[str, Any] = dataclasses.field(default_factory=dict)
     identified: Path | None = None
+    tuned: Path | None = None
     controller_sample_time_s: float | None = None
     input_csv: Path | None = None
     out: Path | None = Path("results/run")
@@ -115,6 +126,8 @@ class RunConfig:
     isolate: bool = False
     timeout_s: float | None = None
     max_steps: int | None = None
+    interface: str | None = None
+    tolerance: float | None = None
 
     @property
     def closed_loop(self) -> bool:
@@ -146,7 +159,7 @@ class PlantCache:
     workers)."""
 
     def __init__(self) -> None:
-        self._archives: dict[Path, FmuArchive] = {}
+        self._archives: dict[tuple, FmuArchive] = {}
         self._slaves: dict[tuple, FmuSlave] = {}
         self._trajectories: dict[str, Any] = {}
 
@@ -158,10 +171,10 @@ class PlantCache:
             self._trajectories[spec] = from_spec(spec)
         return self._trajectories[spec]
 
-    def archive(self, path: Path) -> FmuArchive:
-        key = Path(path).resolve()
+    def archive(self, path: Path, interface: str | None = None, tolerance: float | None = None) -> FmuArchive:
+        key = (Path(path).resolve(), interface, tolerance)
         if key not in self._archives:
-            self._archives[key] = FmuArchive(path)
+            self._archives[key] = FmuArchive(path, interface=interface, tolerance=tolerance)
         return self._archives[key]
 
     def slave(self, archive: FmuArchive, inputs: list[str]) -> FmuSlave:
@@ -211,6 +224,8 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
         the returned :class:`RunReport` with the results so far on disk.
     """
     check_options(config)
+    if config.tuned is not None:
+        config = _with_tuned(config)
     scenario = get_scenario(config.scenario).without(config.params)
     if config.out is None:
         return _run_in_memory(config, scenario, cache)
@@ -306,7 +321,8 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
 
     if config.timeseries_format not in ("csv", "npy", "none"):
         raise ConfigError(f"the time-series format must be csv, npy or none, got {config.timeseries_format!r}")
-    with contextlib.nullcontext(cache.archive(config.fmu)) if cache else FmuArchive(config.fmu) as archive:
+    with (contextlib.nullcontext(cache.archive(config.fmu, config.interface, config.tolerance)) if cache else
+          FmuArchive(config.fmu, interface=config.interface, tolerance=config.tolerance)) as archive:
         md = archive.model_description
         nominal, described_by = _fmu_nominal(config, archive)
         real_inputs = [v.name for v in archive.variables.values()
@@ -357,7 +373,7 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
         start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
                       f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
                       "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
-        unknown = described_by is None and config.identified is None
+        unknown = described_by is None and config.identified is None and config.tuned is None
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant_description": None if described_by is None else str(described_by)},
@@ -372,7 +388,7 @@ def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, 
     the description file used, if any."""
     from cosim.plants.bundled import bundled_nominal, description_file
 
-    if config.identified is not None:
+    if config.identified is not None or config.tuned is not None:
         return _controller_nominal(config, None), None
     md = archive.model_description
     base = NominalPlant.canonical()
@@ -606,7 +622,7 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
     from cosim.plants.plantfile import load_plant_file
     from cosim.trajectories import from_spec
 
-    with load_plant_file(config.plant) as description:
+    with load_plant_file(config.plant, interface=config.interface, tolerance=config.tolerance) as description:
         nominal = _controller_nominal(config, description.nominal_for(config.params))
         signals = SignalMap()
         manipulators: list[Manipulator] = list(scenario.manipulators())
@@ -642,14 +658,32 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
                         notes=_mechanics_note(controller, nominal,
-                                              not description.mechanics_groups and config.identified is None,
+                                              not description.mechanics_groups and config.identified is None
+                                              and config.tuned is None,
                                               f"the plant file {description.path.name} (it has no [mechanics])"),
                         start_hint=start_hint)
 
 
+def _with_tuned(config: RunConfig) -> RunConfig:
+    """``config`` with the preset and parameters of its ``--tuned`` file (the run's own parameters on top)."""
+    from cosim.control.tuned import controller_with_tuned, load_tuned
+
+    if config.identified is not None:
+        raise ConfigError("give --tuned or --identified, not both: a tuned file carries the identified model it was "
+                          "tuned on")
+    tuned = load_tuned(config.tuned)
+    controller, params = controller_with_tuned(tuned, config.controller, config.controller_params,
+                                               DEFAULT_CONTROLLER)
+    return dataclasses.replace(config, controller=controller, controller_params=params)
+
+
 def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | None) -> NominalPlant:
-    """The controller's model: ``--identified``, else the plant file's ``[nominal]``, else the canonical one;
-    then the ``--nominal`` overrides."""
+    """The controller's model: ``--tuned``'s or ``--identified``'s, else the plant file's ``[nominal]``, else the
+    canonical one; then the ``--nominal`` overrides."""
+    if config.tuned is not None:
+        from cosim.control.tuned import load_tuned
+
+        return _with_overrides(load_tuned(config.tuned).nominal, config.nominal)
     if config.identified is not None:
         from cosim.control.identified import load_identified
 
@@ -690,6 +724,8 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "isolate": config.isolate,
         "loop": master.loop,
         "timeout_s": config.timeout_s,
+        "interface": config.interface,
+        "tolerance": config.tolerance,
         "fmu": fmu_description,
         "controller": None if controller is None else {
             "name": controller_label(config.controller), "class": type(controller).__name__,
@@ -698,6 +734,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "nominal_model": nominal.to_dict() if controller is not None else None,
         "mechanics": getattr(controller, "mechanics", nominal.mechanics).to_table() if controller is not None else None,
         "identified": None if config.identified is None else str(config.identified),
+        "tuned": None if config.tuned is None else _tuned_summary(config.tuned),
         "trajectory": None if trajectory is None else trajectory.describe(),
         "scenario": {**scenario.describe(), "plant_values": scenario.plant_parameters(nominal)},
         "parameters": dict(parameters),
@@ -718,3 +755,10 @@ def _plot(report: RunReport) -> None:
         raise
     except Exception as exc:  # a plot must never cost the results
         log.warning("plotting failed (%s: %s); the results are complete without the plots", type(exc).__name__, exc)
+
+
+def _tuned_summary(path: Path) -> dict[str, Any]:
+    """What ``summary.json`` records of the ``--tuned`` file: the file, its preset and its parameters."""
+    from cosim.control.tuned import load_tuned
+
+    return load_tuned(path).describe()
