@@ -268,5 +268,5 @@ def test_a_check_case_runs_its_tuned_file(tmp_path, lab, tuned, capsys):
     case.write_text(f'description = "the tuned soft screw"\nplant = "{plant}"\ntuned = "{out / "tuned.toml"}"\n'
                     f'trajectory = "circle"\n\n[limits]\ncontour_error_mean_mm = {{ max = {limit_mm!r} }}\n')
     assert main(["check", str(case.parent), "--out", str(tmp_path / "check")]) == 0
-    summary = json.loads(next((tmp_path / "check").rglob("summary.json")).read_text())
+    summary = json.loads((tmp_path / "check" / "tuned_screw" / "summary.json").read_text())  # the case's run
     assert summary["tuned"]["parameters"] == result.parameters
