@@ -100,7 +100,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
                   cyclic_period_m: float | None = None, polar_scale_um: float | None = None, step_s: float = 1e-3,
                   controller_sample_time_s: float | None = None, out: str | Path | None = None,
                   plot: bool = True, isolate: bool = False, timeout_s: float | None = None,
-                  progress: bool = False) -> CircularTestResult:
+                  progress: bool = False, max_steps: int | None = None) -> CircularTestResult:
     """The ISO 230-4 circular test with ballbar diagnostics, as ``cosim circular-test`` runs it.
 
     Each direction is one closed-loop run of the circle: at rest at the start point, the feed ramps up, a
@@ -146,7 +146,9 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
     timeout_s : float, optional
         With ``isolate``: wall-clock limit of each run [s].
     progress : bool
-        Draw each run's progress bar on standard error (on a terminal, for runs longer than 2 s).
+        Draw the test's progress bar on standard error (on a terminal, for tests longer than 2 s).
+    max_steps : int, optional
+        Allow a test of more than 10^7 communication steps, all directions together (up to this many).
 
     Returns
     -------
@@ -164,7 +166,7 @@ def circular_test(*, fmu: str | Path | None = None, plant: str | Path | None = N
                      scenario=scenario, params=params, nominal=nominal, identified=identified, tuned=tuned,
                      step_s=step_s,
                      controller_sample_time_s=controller_sample_time_s, plot=plot, isolate=isolate,
-                     timeout_s=timeout_s, progress=progress)
+                     timeout_s=timeout_s, progress=progress, max_steps=max_steps)
     test = CircularTest(run=run, out=None if out is None else Path(out), radius_m=radius_m,
                         centre_m=(float(centre_m[0]), float(centre_m[1])), feed_m_s=feed_m_s, accel_m_s2=accel_m_s2,
                         jerk_m_s3=jerk_m_s3, start_angle_deg=start_angle_deg, run_in_deg=run_in_deg,
@@ -301,10 +303,14 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         Bad names, values or options (before any point runs).
     """
     from cosim.studies.sweep import grid_points, monte_carlo_points, parse_axis, parse_distribution
+    from cosim.studies.sweep.points import check_points, plant_model
     from cosim.studies.sweep.study import sweep as run_sweep
 
     if grid and random:
         raise ConfigError("give grid={name: values} or random={name: distribution}, not both")
+    if not grid and not random:
+        raise ConfigError("the sweep varies nothing: give --grid NAME=VALUES (grid=) or --random NAME=DIST "
+                          "(random=); without them every point is the same run, which `cosim run` makes once")
     if workers is not None and workers < 1:
         raise ConfigError(f"workers must be at least 1, got {workers}")
     if max_points is not None and max_points < 1:
@@ -321,6 +327,7 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         texts = ([f"{name}={text}" for name, text in random.items()] if isinstance(random, Mapping)
                  else list(random or ()))
         points = monte_carlo_points([parse_distribution(text) for text in texts], samples, seed, max_points)
+    check_points(base, points, plant_model(base.plant) if base.plant is not None else None)
     rows = run_sweep(base, points, Path(out), workers=workers, scheduler=scheduler, keep_timeseries=keep_timeseries,
                      progress=progress, timeout_s=timeout_s)
     return SweepResult(rows=rows, out=Path(out))

@@ -20,7 +20,7 @@ from cosim.controllers.loading import controller_label, controller_parameters, m
 from cosim.errors import UNHEALTHY_STATUSES, ConfigError, CosimError, FmuCrash, OutputError, UnhealthyRun
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
-from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
+from cosim.master.algorithm import Master, RunOutcome, SignalMap, controller_period_steps, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.bundled_files import bundled_fmu
 from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, MemoryRecorder,
@@ -223,18 +223,9 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
         ``config.out`` (:class:`cosim.errors.OutputError`). Failures during the run are reported in
         the returned :class:`RunReport` with the results so far on disk.
     """
-    if not (math.isfinite(config.step_s) and config.step_s > 0):
-        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
-    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
-        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
-    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
-        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
-    _sample_time_s(config)
+    check_options(config)
     if config.tuned is not None:
         config = _with_tuned(config)
-    if config.timeout_s is not None and not config.isolate:
-        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
-                          "own process")
     scenario = get_scenario(config.scenario).without(config.params)
     if config.out is None:
         return _run_in_memory(config, scenario, cache)
@@ -261,6 +252,29 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
             folder.commit()
     report.config, report.out = config, Path(config.out)
     return report
+
+
+def check_options(config: RunConfig) -> None:
+    """Refuse options that no run can use (:class:`ConfigError`), before anything is opened or written."""
+    if not (math.isfinite(config.step_s) and config.step_s > 0):
+        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
+    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
+    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
+        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
+    if config.stop_time_s is not None and not (isinstance(config.stop_time_s, (int, float))
+                                               and math.isfinite(config.stop_time_s) and config.stop_time_s > 0):
+        raise ConfigError(f"--stop-time must be a positive number of seconds, got {config.stop_time_s!r}; leave it "
+                          "out to run one pass of the trajectory")
+    if config.stop_time_s is not None:
+        ratio = config.stop_time_s / config.step_s
+        steps = round(ratio) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else math.ceil(ratio)
+        check_step_budget(steps, config.max_steps, MAX_STEPS, "the run",
+                          "shorten --stop-time or lengthen --step")
+    _sample_time_s(config)
+    if config.timeout_s is not None and not config.isolate:
+        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
+                          "own process")
 
 
 def _run_in_memory(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport:
@@ -394,18 +408,35 @@ def _sample_time_s(config: RunConfig) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ConfigError(f"--controller-sample-time must be a positive number of seconds (a whole multiple of "
                           f"--step), got {value!r}; leave it out to sample at every step")
+    controller_period_steps(float(value), config.step_s)
     return float(value)
 
 
 def _check_steps(config: RunConfig, total_steps: int) -> None:
     """Refuse a run longer than :data:`MAX_STEPS` (or ``--max-steps``) before it starts."""
-    limit = config.max_steps if config.max_steps is not None else MAX_STEPS
-    if total_steps > limit:
-        from cosim.errors import LimitError
+    check_step_budget(total_steps, config.max_steps, MAX_STEPS, "the run",
+                      "shorten --stop-time or lengthen --step")
 
-        raise LimitError(f"the run would take {total_steps:.3g} communication steps (stop time / --step), more "
-                         f"than the limit of {limit:.3g}; shorten --stop-time, lengthen --step, or allow it with "
-                         f"--max-steps {total_steps}")
+
+def check_step_budget(total_steps: float, max_steps: int | None, default_limit: int, what: str, advice: str,
+                      at_least: bool = False) -> None:
+    """The one step budget of every command: :class:`LimitError` before anything runs if ``what`` takes more
+    than ``default_limit`` communication steps (or ``max_steps``, the command's ``--max-steps``).
+
+    ``advice`` names the command's own options that shorten it; ``--max-steps`` is added. ``at_least``: the
+    count is what was found before the limit was reached, the whole takes longer.
+    """
+    from cosim.errors import LimitError
+
+    if max_steps is not None and not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {max_steps!r}")
+    limit = max_steps if max_steps is not None else default_limit
+    if not total_steps <= limit:
+        if at_least or not math.isfinite(total_steps):
+            raise LimitError(f"{what} would take more than {limit:.3g} communication steps, the limit; {advice}, "
+                             "or allow more with --max-steps N")
+        raise LimitError(f"{what} would take {total_steps:.3g} communication steps, more than the limit of "
+                         f"{limit:.3g}; {advice}, or allow it with --max-steps {math.ceil(total_steps)}")
 
 
 @contextlib.contextmanager
@@ -509,13 +540,28 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         summary.update(complete=False, timeseries_error=recorder.error)
     if out is None:
         return RunReport(config, outcome, summary, out, timeseries=recorder.timeseries())
+    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
+    unplotted = None if not config.plot or interrupted else _why_no_plots(config, trajectory, recorder.rows_written)
+    if unplotted:
+        summary["plots_not_drawn"] = unplotted
     write_json_atomic(out / "summary.json", summary)
     report = RunReport(config, outcome, summary, out)
-    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
-    if (config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None
-            and not interrupted):
+    if config.plot and not interrupted and unplotted is None:
         _plot(report)
     return report
+
+
+def _why_no_plots(config: RunConfig, trajectory, rows: int) -> str | None:
+    """Why a run that asked for plots gets none, or None if it gets them."""
+    if trajectory is None:
+        return ("an open-loop run has no reference to draw its path against; its signals are in "
+                f"timeseries.{config.timeseries_format}" if config.timeseries_format != "none" else
+                "an open-loop run has no reference to draw its path against")
+    if config.timeseries_format != "csv":
+        return f"the plots are drawn from timeseries.csv, and this run wrote --timeseries {config.timeseries_format}"
+    if rows <= 1:
+        return "fewer than two rows were recorded"
+    return None
 
 
 def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source: str) -> list[str]:
