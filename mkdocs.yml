@@ -50,13 +50,16 @@ nav:
   - Guides:
       - Controllers: controllers.md
       - Bring your own FMU: own-fmu.md
+      - Vendor systems: vendor.md
       - The plant model: plant.md
       - Identifying a plant: identify.md
+      - Tuning the controller: tune.md
       - Run health: run-health.md
       - Circular test: circular-test.md
       - Sweeps: sweep.md
       - Reference cases in CI: check.md
       - Reliability: reliability.md
+      - Mistakes caught up front: mistakes.md
       - Building FMUs: building-fmus.md
       - Speed and memory: fast-path.md
   - Reference:

@@ -13,7 +13,7 @@ from cosim.config import choose_plant, load_config, parse_assignments
 
 def _add_run_parser(sub) -> None:
     p = sub.add_parser("run", help="run one co-simulation and write its result directory",
-                       description="Step an FMI 2.0 Co-Simulation plant FMU with a controller at a fixed "
+                       description="Step an FMI 2.0 or 3.0 Co-Simulation plant FMU with a controller at a fixed "
                                    "communication step and write timeseries.csv, summary.json and plots.")
     p.add_argument("--fmu", type=Path, help="plant FMU (default: the bundled XY table, fmus/xytable.fmu)")
     p.add_argument("--plant", type=Path, metavar="PLANT.toml",
@@ -39,6 +39,9 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--identified", type=Path, metavar="FILE",
                    help="identified.toml of `cosim identify`: the controller's nominal model and mechanics "
                         "(instead of the canonical model or the plant file's [nominal]; --nominal applies on top)")
+    p.add_argument("--tuned", type=Path, metavar="FILE",
+                   help="tuned.toml of `cosim tune`: its preset, tuned parameters and identified model "
+                        "(--controller-param overrides a parameter; not with --identified)")
     p.add_argument("--input", type=Path, dest="input_csv", help="open-loop inputs, FMI Cross-Check CSV layout")
     p.add_argument("--out", type=Path, help="result directory (default results/run)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
@@ -50,6 +53,11 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS",
                    help="with --isolate: stop the run after SECONDS of wall-clock time, a hung FMU or controller "
                         "included (exit code 10)")
+    p.add_argument("--interface", choices=("cs", "me"),
+                   help="me: run the FMU's Model Exchange interface (CVode inside each step) although it has "
+                        "Co-Simulation too; default: Co-Simulation where there is one (ME-only FMUs run as ME)")
+    p.add_argument("--tolerance", type=float, metavar="REL",
+                   help="relative tolerance of the Model Exchange solver (default 1e-6)")
     p.add_argument("--max-steps", type=int, dest="max_steps", metavar="N",
                    help="allow a run of more than 10^8 communication steps (up to N)")
     p.add_argument("--config", type=Path, help="TOML file holding any of these options (flags override it)")
@@ -62,7 +70,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     fields: dict[str, Any] = load_config(args.config) if args.config else {}
     for name in ("fmu", "plant", "controller", "trajectory", "scenario", "step_s", "stop_time_s",
                  "controller_sample_time_s", "input_csv", "out", "timeseries_format", "timeout_s", "max_steps",
-                 "identified"):
+                 "identified", "interface", "tolerance", "tuned"):
         value = getattr(args, name)
         if value is not None:
             fields[name] = value
@@ -79,7 +87,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         fields["timeseries"] = fields.pop("timeseries_format")
     result = simulate(**fields, progress=True)
     s = result.summary
-    print(f"{s['steps']} steps of {s['step_size_s']:g} s in {s['wall_time_s']:.2f} s -> {result.out}")
+    if result.ok or s.get("rows_written"):  # a run that recorded nothing has no result to point to
+        print(f"{s['steps']} steps of {s['step_size_s']:g} s in {s['wall_time_s']:.2f} s -> {result.out}")
     if _finite(s.get("contour_error_mean_mm")):
         print(f"tracking error mean {s['tracking_error_mean_mm'] * 1e3:.3f} um, max "
               f"{s['tracking_error_max_mm'] * 1e3:.3f} um; contour error mean "
@@ -89,6 +98,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   f"max {s['contour_error_true_max_mm'] * 1e3:.3f} um")
     elif s.get("controller") is not None and result.ok:
         print("no sample fell in the error window (the motion after the dwell): no error statistics")
+    if s.get("plots_not_drawn") and result.ok:
+        print(f"no plots: {s['plots_not_drawn']}")
     if not result.ok:
         print(f"cosim: error: {result.error}", file=sys.stderr)
         if result.kept_previous:

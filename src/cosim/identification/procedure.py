@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -14,8 +16,9 @@ from cosim.version import __version__
 from cosim.control.nominal import NominalPlant
 from cosim.errors import ConfigError
 from cosim.identification.estimators import AxisIdentification, identify_axis
-from cosim.identification.experiments import AxisRecord, ExperimentSettings, run_axis_experiment
+from cosim.identification.experiments import AxisRecord, ExperimentSettings, build_profile, run_axis_experiment
 from cosim.identification import report
+from cosim.master import native_exit
 from cosim.master.algorithm import SignalMap
 from cosim.plant import Plant
 from cosim.results.progress import Progress
@@ -53,9 +56,12 @@ class PlantSource:
 
 
 @contextlib.contextmanager
-def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any]) -> Iterator[PlantSource]:
-    """A plant FMU with cosim's signal names (``u_x``, ``x``, optionally ``theta_x``, ...)."""
+def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any], isolate: bool = False,
+               timeout_s: float | None = None) -> Iterator[PlantSource]:
+    """A plant FMU with cosim's signal names (``u_x``, ``x``, optionally ``theta_x``, ...); ``isolate``: each
+    experiment's instance in a child process, ``timeout_s`` its wall-clock limit [s]."""
     from cosim.fmi import FmuArchive, FmuSlave
+    from cosim.fmi.isolation import IsolatedPlant
 
     with FmuArchive(fmu) as archive:
         signals = SignalMap()
@@ -79,14 +85,23 @@ def fmu_source(fmu: Path, params: dict[str, Any], nominal: dict[str, Any]) -> It
             else:
                 parameters[name] = value
         start = (float(params.get("x0", 0.0)), float(params.get("y0", 0.0)))
-        yield PlantSource(label=str(fmu), make_plant=lambda: FmuSlave(archive, inputs=inputs, outputs=None),
+        def make_plant() -> Plant:
+            if isolate:
+                return IsolatedPlant(archive, inputs=inputs, outputs=None, timeout_s=timeout_s)
+            return FmuSlave(archive, inputs=inputs, outputs=None)
+
+        yield PlantSource(label=str(fmu), make_plant=make_plant,
                           parameters=parameters, initial_inputs=initial, prior=NominalPlant.from_mapping(nominal),
                           kind="rotary", start_point_m=start)
 
 
 @contextlib.contextmanager
-def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any]) -> Iterator[PlantSource]:
-    """A plant file: its FMUs, signal map with units, and its ``[nominal]`` table as the prior."""
+def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any], isolate: bool = False,
+                      timeout_s: float | None = None) -> Iterator[PlantSource]:
+    """A plant file: its FMUs, signal map with units, and its ``[nominal]`` table as the prior; ``isolate`` and
+    ``timeout_s`` as for :func:`fmu_source`."""
+    import functools
+
     from cosim.master.runner import _with_overrides
     from cosim.plants.plantfile import load_plant_file
 
@@ -96,7 +111,8 @@ def plant_file_source(path: Path, params: dict[str, Any], nominal: dict[str, Any
         parameters = description.start_parameters(start, {}, params)
         plant = description.build_plant()
         initial = {name: description.start_value(name) for name in plant.input_names}
-        yield PlantSource(label=str(path), make_plant=description.build_plant, parameters=parameters,
+        yield PlantSource(label=str(path),
+                          make_plant=functools.partial(description.build_plant, isolate=isolate, timeout_s=timeout_s), parameters=parameters,
                           initial_inputs=initial, prior=prior, kind=description.nominal_kind, start_point_m=start)
 
 
@@ -135,15 +151,33 @@ def identify(source: PlantSource, out: Path | None, axes: tuple[str, ...] = ("x"
     for a in axes:
         if a not in ("x", "y"):
             raise ConfigError(f"--axes: unknown axis {a!r}; use x, y or x,y")
+    for a in axes:  # every axis's experiment within the step budget before any runs
+        build_profile(a, getattr(source.prior, a), source.start_point_m, settings.for_axis(getattr(source.prior, a)))
     if out is None:
         return _identify(source, None, axes, settings, plot)
     from cosim.results.folder import ResultFolder
 
     with ResultFolder(out, command="identify") as folder:  # locked, staged, replaced whole when it succeeds
-        rep = _identify(source, folder.staging, axes, settings, plot)
+        with native_exit.armed(functools.partial(_after_native_exit, folder)):
+            rep = _identify(source, folder.staging, axes, settings, plot)
         folder.commit()
     rep.out = Path(out)
     return rep
+
+
+def _after_native_exit(folder, status: int) -> int:
+    """Native code called ``exit(status)`` during an experiment: say so, leave the previous result in place."""
+    from cosim.errors import FmuCrash
+
+    print(f"cosim: error: the FMU (or native code it calls) called exit({status}) (or os._exit) during an "
+          "identification experiment, which ended the process; nothing was written and the previous result in "
+          f"{folder.out} stays. Identify an FMU that does this with --isolate", file=sys.stderr)
+    try:
+        folder.discard()
+        folder.release()
+    except OSError as exc:
+        print(f"cosim: the staging folder beside {folder.out} could not be removed: {exc}", file=sys.stderr)
+    return FmuCrash.exit_code
 
 
 def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], settings: ExperimentSettings,
@@ -151,7 +185,8 @@ def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], sett
     started = time.perf_counter()
     records: dict[str, AxisRecord] = {}
     results: dict[str, AxisIdentification] = {}
-    with Progress(total=2 * len(axes), desc="identify", unit="stage") as bar:
+    writing = 0 if out is None else 1 + (3 if plot else 0)  # the files, then each plot: the bar ends with them
+    with Progress(total=2 * len(axes) + writing, desc="identify", unit="stage") as bar:
         for a in axes:
             axis = getattr(source.prior, a)
             record = run_axis_experiment(a, source.make_plant, source.parameters, source.initial_inputs,
@@ -163,35 +198,43 @@ def _identify(source: PlantSource, out: Path | None, axes: tuple[str, ...], sett
             except ValueError as exc:
                 raise ConfigError(f"axis {a}: the experiment did not give enough data: {exc}") from None
             bar.advance(axis=a, estimated="J, B, friction, resonance")
-    plant = report.identified_plant(results, source.prior)
-    header = [f"cosim identify {__version__}: measured on {source.label} at "
-              f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",
-              "Paste into a plant file, or pass as `cosim run --identified FILE` / `cosim analyze --identified FILE`.",
-              "Uncertainties are one standard deviation of the fits; identified.json has every number."]
-    toml = report.toml_text(plant, source.kind, results, header)
-    if out is None:
-        return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
-    np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
-                                                  for k, v in r.data.items()})
-    wall = time.perf_counter() - started
-    data = {
-        "cosim_version": __version__, "plant": source.label, "kind": source.kind,
-        "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
-        "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
-        "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
-        "status": report.identification_status(results), "warnings": report.identification_warnings(results),
-        "simulated_s": sum(r.simulated_s for r in records.values()),
-        "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
-    }
-    report.write_text_atomic(out / "identified.toml", toml)
-    from cosim.results.files import write_json_atomic
+        plant = report.identified_plant(results, source.prior)
+        header = [f"cosim identify {__version__}: measured on {source.label} at "
+                  f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}",
+                  "Paste into a plant file, or pass as `cosim run --identified FILE` / `cosim analyze --identified "
+                  "FILE`.",
+                  "Uncertainties are one standard deviation of the fits; identified.json has every number."]
+        toml = report.toml_text(plant, source.kind, results, header)
+        if out is None:
+            return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
+        from cosim.identification.responses import FRF_FILE, MeasuredResponse, save_measured
 
-    write_json_atomic(out / "identified.json", data)
-    (out / "identified.json").chmod(0o644)
-    if plot:
-        report.plot_bode(out / "bode.png", results)
-        report.plot_friction(out / "friction.png", results)
-        report.plot_timeseries(out / "timeseries.png", records)
+        save_measured(out / FRF_FILE, {a: MeasuredResponse(r.frf.frequency_Hz, r.frf.table, r.frf.motor)
+                                       for a, r in results.items()})
+        np.savez_compressed(out / "experiments.npz", **{f"{a}.{k}": v for a, r in records.items()
+                                                      for k, v in r.data.items()})
+        wall = time.perf_counter() - started
+        data = {
+            "cosim_version": __version__, "plant": source.label, "kind": source.kind,
+            "prior_nominal": source.prior.to_dict(), "settings": dataclasses.asdict(settings),
+            "identified_nominal": plant.to_dict(), "mechanics": plant.mechanics.to_table(),
+            "axes": {a: report.axis_json(results[a], records[a]) for a in axes},
+            "status": report.identification_status(results), "warnings": report.identification_warnings(results),
+            "simulated_s": sum(r.simulated_s for r in records.values()),
+            "experiment_wall_s": sum(r.wall_time_s for r in records.values()), "total_wall_s": wall,
+        }
+        report.write_text_atomic(out / "identified.toml", toml)
+        from cosim.results.files import write_json_atomic
+
+        write_json_atomic(out / "identified.json", data)
+        (out / "identified.json").chmod(0o644)
+        bar.advance(written="identified.toml, identified.json, experiments.npz")
+        if plot:
+            for name, draw, what in (("bode.png", report.plot_bode, results),
+                                     ("friction.png", report.plot_friction, results),
+                                     ("timeseries.png", report.plot_timeseries, records)):
+                draw(out / name, what)
+                bar.advance(plot=name)
     return IdentifyReport(plant, results, records, out, time.perf_counter() - started, toml)
 
 

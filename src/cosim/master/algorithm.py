@@ -62,6 +62,28 @@ def steps_in(duration_s: float, step_s: float, what: str = "stop time") -> int:
     return int(n)
 
 
+#: The most memory the record block of a run takes [bytes]; a plant with very many outputs gets fewer rows.
+BLOCK_BYTES = 32 * 2 ** 20
+
+
+def block_rows(chunk_steps: int, columns: int) -> int:
+    """Rows of the record block: ``chunk_steps``, fewer where ``columns`` of float64 would exceed
+    :data:`BLOCK_BYTES` (at least one row)."""
+    return max(1, min(int(chunk_steps), BLOCK_BYTES // (8 * max(1, columns))))
+
+
+def controller_period_steps(sample_time_s: float, step_s: float) -> int:
+    """Communication steps per controller sample; :class:`ConfigError` unless ``sample_time_s`` is a whole
+    multiple (at least 1) of ``step_s``."""
+    ratio = sample_time_s / step_s
+    steps = round(ratio) if math.isfinite(ratio) else 0
+    if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
+        raise ConfigError(f"the controller's sample time (--controller-sample-time) {sample_time_s!r} s must be a "
+                          f"whole multiple of the communication step (--step) {step_s!r} s, e.g. "
+                          f"{max(1, steps) * step_s:.9g} s")
+    return steps
+
+
 class Master:
     """Fixed-step co-simulation of one plant with an optional controller.
 
@@ -82,7 +104,8 @@ class Master:
     signals : SignalMap
     start_time_s : float
     chunk_steps : int
-        Rows of the record block.
+        Rows of the record block (fewer for a plant whose outputs would make it larger than
+        :data:`BLOCK_BYTES`).
     initial_inputs : dict
         Values of the plant inputs before any manipulator fills them (e.g. their start values).
     """
@@ -108,11 +131,7 @@ class Master:
         if controller is not None:
             if trajectory is None:
                 raise ConfigError("a closed-loop run needs a trajectory")
-            ratio = controller.sample_time_s / self.step_s
-            self.controller_period_steps = round(ratio)
-            if self.controller_period_steps < 1 or abs(ratio - self.controller_period_steps) > 1e-9 * ratio:
-                raise ConfigError(f"the controller's sample time {controller.sample_time_s!r} s must be a whole "
-                                  f"multiple of the communication step {self.step_s!r} s")
+            self.controller_period_steps = controller_period_steps(controller.sample_time_s, self.step_s)
         self._layout()
 
     # -- the record block ----------------------------------------------------------------------
@@ -172,7 +191,8 @@ class Master:
         """
         plant, h, t0 = self.plant, self.step_s, self.start_time_s
         nc = len(self.columns)
-        block = np.zeros((self.chunk_steps, nc))
+        chunk = block_rows(self.chunk_steps, nc)
+        block = np.zeros((chunk, nc))
         flat = memoryview(block).cast("B").cast("d")
         events = sorted((ev for m in self.manipulators for ev in m.events()), key=lambda e: e.time_s)
         event_steps = [(self._event_step(ev), ev) for ev in events]
@@ -194,7 +214,7 @@ class Master:
                     while event_steps and event_steps[0][0] <= n:
                         _, ev = event_steps.pop(0)
                         plant.set_value(ev.name, ev.value)
-                    stop = min(self.total_steps + 1, n + self.chunk_steps)
+                    stop = min(self.total_steps + 1, n + chunk)
                     if event_steps:
                         stop = min(stop, max(event_steps[0][0], n + 1))
                     rows = stop - n

@@ -20,7 +20,7 @@ from cosim.controllers.loading import controller_label, controller_parameters, m
 from cosim.errors import UNHEALTHY_STATUSES, ConfigError, CosimError, FmuCrash, OutputError, UnhealthyRun
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.manipulators import InputTable, Manipulator
-from cosim.master.algorithm import Master, RunOutcome, SignalMap, steps_in
+from cosim.master.algorithm import Master, RunOutcome, SignalMap, controller_period_steps, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.bundled_files import bundled_fmu
 from cosim.results.recorders import (CountingRecorder, CsvRecorder, ErrorObserver, HealthObserver, MemoryRecorder,
@@ -72,6 +72,9 @@ class RunConfig:
         An ``identified.toml`` of ``cosim identify`` (or any file with its ``[nominal]`` and ``[mechanics]``
         tables): the controller's nominal model and mechanics, in place of the canonical model or the plant
         file's; ``nominal`` overrides apply on top.
+    tuned : Path or None
+        A ``tuned.toml`` of ``cosim tune``: its preset and parameters (``controller_params`` override them) and its
+        identified model, as ``identified`` would give it (give one of the two).
     controller_sample_time_s : float or None
         Controller sample time [s], a multiple of ``step_s``; ``None``: ``step_s``.
     input_csv : Path or None
@@ -93,6 +96,13 @@ class RunConfig:
         With ``isolate``: wall-clock limit of the run [s], for the FMU and the controller; ``None``: none.
     max_steps : int or None
         Allow a run of more than :data:`MAX_STEPS` communication steps (up to this many).
+    interface : str or None
+        ``"me"``: run the FMU's Model Exchange interface (integrated by CVode inside each step) although it
+        has Co-Simulation too; ``"cs"``: Co-Simulation only; ``None``: Co-Simulation where there is one. For a
+        plant file, the default of every ``[fmu.NAME]`` without an ``interface`` of its own.
+    tolerance : float or None
+        Relative tolerance of the Model Exchange solver (default
+        :data:`cosim.fmi.model_exchange.DEFAULT_TOLERANCE`); likewise the plant file's default.
     """
 
     fmu: Path = dataclasses.field(default_factory=bundled_fmu)
@@ -106,6 +116,7 @@ class RunConfig:
     controller_params: dict[str, Any] = dataclasses.field(default_factory=dict)
     nominal: dict[str, Any] = dataclasses.field(default_factory=dict)
     identified: Path | None = None
+    tuned: Path | None = None
     controller_sample_time_s: float | None = None
     input_csv: Path | None = None
     out: Path | None = Path("results/run")
@@ -115,6 +126,8 @@ class RunConfig:
     isolate: bool = False
     timeout_s: float | None = None
     max_steps: int | None = None
+    interface: str | None = None
+    tolerance: float | None = None
 
     @property
     def closed_loop(self) -> bool:
@@ -146,7 +159,7 @@ class PlantCache:
     workers)."""
 
     def __init__(self) -> None:
-        self._archives: dict[Path, FmuArchive] = {}
+        self._archives: dict[tuple, FmuArchive] = {}
         self._slaves: dict[tuple, FmuSlave] = {}
         self._trajectories: dict[str, Any] = {}
 
@@ -158,10 +171,10 @@ class PlantCache:
             self._trajectories[spec] = from_spec(spec)
         return self._trajectories[spec]
 
-    def archive(self, path: Path) -> FmuArchive:
-        key = Path(path).resolve()
+    def archive(self, path: Path, interface: str | None = None, tolerance: float | None = None) -> FmuArchive:
+        key = (Path(path).resolve(), interface, tolerance)
         if key not in self._archives:
-            self._archives[key] = FmuArchive(path)
+            self._archives[key] = FmuArchive(path, interface=interface, tolerance=tolerance)
         return self._archives[key]
 
     def slave(self, archive: FmuArchive, inputs: list[str]) -> FmuSlave:
@@ -210,16 +223,9 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
         ``config.out`` (:class:`cosim.errors.OutputError`). Failures during the run are reported in
         the returned :class:`RunReport` with the results so far on disk.
     """
-    if not (math.isfinite(config.step_s) and config.step_s > 0):
-        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
-    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
-        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
-    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
-        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
-    _sample_time_s(config)
-    if config.timeout_s is not None and not config.isolate:
-        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
-                          "own process")
+    check_options(config)
+    if config.tuned is not None:
+        config = _with_tuned(config)
     scenario = get_scenario(config.scenario).without(config.params)
     if config.out is None:
         return _run_in_memory(config, scenario, cache)
@@ -246,6 +252,29 @@ def run(config: RunConfig, cache: PlantCache | None = None) -> RunReport:
             folder.commit()
     report.config, report.out = config, Path(config.out)
     return report
+
+
+def check_options(config: RunConfig) -> None:
+    """Refuse options that no run can use (:class:`ConfigError`), before anything is opened or written."""
+    if not (math.isfinite(config.step_s) and config.step_s > 0):
+        raise ConfigError(f"--step must be a positive number of seconds, got {config.step_s!r}")
+    if config.max_steps is not None and not (isinstance(config.max_steps, int) and config.max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {config.max_steps!r}")
+    if config.timeout_s is not None and not (math.isfinite(config.timeout_s) and config.timeout_s > 0):
+        raise ConfigError(f"--timeout must be a positive number of seconds, got {config.timeout_s!r}")
+    if config.stop_time_s is not None and not (isinstance(config.stop_time_s, (int, float))
+                                               and math.isfinite(config.stop_time_s) and config.stop_time_s > 0):
+        raise ConfigError(f"--stop-time must be a positive number of seconds, got {config.stop_time_s!r}; leave it "
+                          "out to run one pass of the trajectory")
+    if config.stop_time_s is not None:
+        ratio = config.stop_time_s / config.step_s
+        steps = round(ratio) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else math.ceil(ratio)
+        check_step_budget(steps, config.max_steps, MAX_STEPS, "the run",
+                          "shorten --stop-time or lengthen --step")
+    _sample_time_s(config)
+    if config.timeout_s is not None and not config.isolate:
+        raise ConfigError("--timeout needs --isolate: an FMU that hangs can only be stopped when it runs in its "
+                          "own process")
 
 
 def _run_in_memory(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport:
@@ -292,7 +321,8 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
 
     if config.timeseries_format not in ("csv", "npy", "none"):
         raise ConfigError(f"the time-series format must be csv, npy or none, got {config.timeseries_format!r}")
-    with contextlib.nullcontext(cache.archive(config.fmu)) if cache else FmuArchive(config.fmu) as archive:
+    with (contextlib.nullcontext(cache.archive(config.fmu, config.interface, config.tolerance)) if cache else
+          FmuArchive(config.fmu, interface=config.interface, tolerance=config.tolerance)) as archive:
         md = archive.model_description
         nominal, described_by = _fmu_nominal(config, archive)
         real_inputs = [v.name for v in archive.variables.values()
@@ -343,7 +373,7 @@ def _run_fmu(config: RunConfig, scenario, cache: PlantCache | None) -> RunReport
         start_hint = ("" if {"x0", "y0"} <= set(archive.variables) else
                       f"; {archive.path.name} has no parameters x0, y0 for the start position: describe the plant "
                       "with a plant file that maps its start-position parameters to x0 and y0 (cosim plant --help)")
-        unknown = described_by is None and config.identified is None
+        unknown = described_by is None and config.identified is None and config.tuned is None
         return _execute(config, plant, archive.describe(), controller, trajectory, scenario, nominal, parameters,
                         manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant_description": None if described_by is None else str(described_by)},
@@ -358,7 +388,7 @@ def _fmu_nominal(config: RunConfig, archive: FmuArchive) -> tuple[NominalPlant, 
     the description file used, if any."""
     from cosim.plants.bundled import bundled_nominal, description_file
 
-    if config.identified is not None:
+    if config.identified is not None or config.tuned is not None:
         return _controller_nominal(config, None), None
     md = archive.model_description
     base = NominalPlant.canonical()
@@ -378,18 +408,35 @@ def _sample_time_s(config: RunConfig) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ConfigError(f"--controller-sample-time must be a positive number of seconds (a whole multiple of "
                           f"--step), got {value!r}; leave it out to sample at every step")
+    controller_period_steps(float(value), config.step_s)
     return float(value)
 
 
 def _check_steps(config: RunConfig, total_steps: int) -> None:
     """Refuse a run longer than :data:`MAX_STEPS` (or ``--max-steps``) before it starts."""
-    limit = config.max_steps if config.max_steps is not None else MAX_STEPS
-    if total_steps > limit:
-        from cosim.errors import LimitError
+    check_step_budget(total_steps, config.max_steps, MAX_STEPS, "the run",
+                      "shorten --stop-time or lengthen --step")
 
-        raise LimitError(f"the run would take {total_steps:.3g} communication steps (stop time / --step), more "
-                         f"than the limit of {limit:.3g}; shorten --stop-time, lengthen --step, or allow it with "
-                         f"--max-steps {total_steps}")
+
+def check_step_budget(total_steps: float, max_steps: int | None, default_limit: int, what: str, advice: str,
+                      at_least: bool = False) -> None:
+    """The one step budget of every command: :class:`LimitError` before anything runs if ``what`` takes more
+    than ``default_limit`` communication steps (or ``max_steps``, the command's ``--max-steps``).
+
+    ``advice`` names the command's own options that shorten it; ``--max-steps`` is added. ``at_least``: the
+    count is what was found before the limit was reached, the whole takes longer.
+    """
+    from cosim.errors import LimitError
+
+    if max_steps is not None and not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ConfigError(f"--max-steps must be a whole number of at least 1, got {max_steps!r}")
+    limit = max_steps if max_steps is not None else default_limit
+    if not total_steps <= limit:
+        if at_least or not math.isfinite(total_steps):
+            raise LimitError(f"{what} would take more than {limit:.3g} communication steps, the limit; {advice}, "
+                             "or allow more with --max-steps N")
+        raise LimitError(f"{what} would take {total_steps:.3g} communication steps, more than the limit of "
+                         f"{limit:.3g}; {advice}, or allow it with --max-steps {math.ceil(total_steps)}")
 
 
 @contextlib.contextmanager
@@ -493,13 +540,28 @@ def _execute(config, plant, fmu_description, controller, trajectory, scenario, n
         summary.update(complete=False, timeseries_error=recorder.error)
     if out is None:
         return RunReport(config, outcome, summary, out, timeseries=recorder.timeseries())
+    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
+    unplotted = None if not config.plot or interrupted else _why_no_plots(config, trajectory, recorder.rows_written)
+    if unplotted:
+        summary["plots_not_drawn"] = unplotted
     write_json_atomic(out / "summary.json", summary)
     report = RunReport(config, outcome, summary, out)
-    interrupted = getattr(outcome.error, "exit_code", None) in (130, 143)  # the user wants out: no plots then
-    if (config.plot and config.timeseries_format == "csv" and recorder.rows_written > 1 and trajectory is not None
-            and not interrupted):
+    if config.plot and not interrupted and unplotted is None:
         _plot(report)
     return report
+
+
+def _why_no_plots(config: RunConfig, trajectory, rows: int) -> str | None:
+    """Why a run that asked for plots gets none, or None if it gets them."""
+    if trajectory is None:
+        return ("an open-loop run has no reference to draw its path against; its signals are in "
+                f"timeseries.{config.timeseries_format}" if config.timeseries_format != "none" else
+                "an open-loop run has no reference to draw its path against")
+    if config.timeseries_format != "csv":
+        return f"the plots are drawn from timeseries.csv, and this run wrote --timeseries {config.timeseries_format}"
+    if rows <= 1:
+        return "fewer than two rows were recorded"
+    return None
 
 
 def _mechanics_note(controller, nominal: NominalPlant, undescribed: bool, source: str) -> list[str]:
@@ -560,7 +622,7 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
     from cosim.plants.plantfile import load_plant_file
     from cosim.trajectories import from_spec
 
-    with load_plant_file(config.plant) as description:
+    with load_plant_file(config.plant, interface=config.interface, tolerance=config.tolerance) as description:
         nominal = _controller_nominal(config, description.nominal_for(config.params))
         signals = SignalMap()
         manipulators: list[Manipulator] = list(scenario.manipulators())
@@ -596,14 +658,32 @@ def _run_plant_file(config: RunConfig, scenario) -> RunReport:
                         nominal, parameters, manipulators, signals, initial_inputs, stop,
                         extra_summary={"plant": description.describe(), "plant_description": str(description.path)},
                         notes=_mechanics_note(controller, nominal,
-                                              not description.mechanics_groups and config.identified is None,
+                                              not description.mechanics_groups and config.identified is None
+                                              and config.tuned is None,
                                               f"the plant file {description.path.name} (it has no [mechanics])"),
                         start_hint=start_hint)
 
 
+def _with_tuned(config: RunConfig) -> RunConfig:
+    """``config`` with the preset and parameters of its ``--tuned`` file (the run's own parameters on top)."""
+    from cosim.control.tuned import controller_with_tuned, load_tuned
+
+    if config.identified is not None:
+        raise ConfigError("give --tuned or --identified, not both: a tuned file carries the identified model it was "
+                          "tuned on")
+    tuned = load_tuned(config.tuned)
+    controller, params = controller_with_tuned(tuned, config.controller, config.controller_params,
+                                               DEFAULT_CONTROLLER)
+    return dataclasses.replace(config, controller=controller, controller_params=params)
+
+
 def _controller_nominal(config: RunConfig, plant_file_nominal: NominalPlant | None) -> NominalPlant:
-    """The controller's model: ``--identified``, else the plant file's ``[nominal]``, else the canonical one;
-    then the ``--nominal`` overrides."""
+    """The controller's model: ``--tuned``'s or ``--identified``'s, else the plant file's ``[nominal]``, else the
+    canonical one; then the ``--nominal`` overrides."""
+    if config.tuned is not None:
+        from cosim.control.tuned import load_tuned
+
+        return _with_overrides(load_tuned(config.tuned).nominal, config.nominal)
     if config.identified is not None:
         from cosim.control.identified import load_identified
 
@@ -644,6 +724,8 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "isolate": config.isolate,
         "loop": master.loop,
         "timeout_s": config.timeout_s,
+        "interface": config.interface,
+        "tolerance": config.tolerance,
         "fmu": fmu_description,
         "controller": None if controller is None else {
             "name": controller_label(config.controller), "class": type(controller).__name__,
@@ -652,6 +734,7 @@ def _summary(config, fmu_description, controller, controller_values, trajectory,
         "nominal_model": nominal.to_dict() if controller is not None else None,
         "mechanics": getattr(controller, "mechanics", nominal.mechanics).to_table() if controller is not None else None,
         "identified": None if config.identified is None else str(config.identified),
+        "tuned": None if config.tuned is None else _tuned_summary(config.tuned),
         "trajectory": None if trajectory is None else trajectory.describe(),
         "scenario": {**scenario.describe(), "plant_values": scenario.plant_parameters(nominal)},
         "parameters": dict(parameters),
@@ -672,3 +755,10 @@ def _plot(report: RunReport) -> None:
         raise
     except Exception as exc:  # a plot must never cost the results
         log.warning("plotting failed (%s: %s); the results are complete without the plots", type(exc).__name__, exc)
+
+
+def _tuned_summary(path: Path) -> dict[str, Any]:
+    """What ``summary.json`` records of the ``--tuned`` file: the file, its preset and its parameters."""
+    from cosim.control.tuned import load_tuned
+
+    return load_tuned(path).describe()

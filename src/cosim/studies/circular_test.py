@@ -18,12 +18,18 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import ConfigError, CosimError
-from cosim.master.runner import RunConfig, RunReport, run
+from cosim.master.runner import RunConfig, RunReport, check_options, check_step_budget, run
 from cosim.metrics.circular import Circle, CircleTrace, diagnose, iso_230_4, polar
 from cosim.results.files import write_json_atomic
 from cosim.results.folder import ResultFolder
 
 #: Default radius [m], feed [m/s], path acceleration [m/s^2], run-in arc [deg] and start dwell [s].
+#: The most communication steps a circular test takes (all directions) without ``--max-steps``: the default
+#: test takes about 20 000; 10^7 write about 3 GB of timeseries.csv.
+MAX_STEPS = 10_000_000
+#: The option of each set-up field, with the factor from the field's SI unit to the option's.
+OPTIONS = {"radius_m": ("--radius-mm", 1e3, "mm"), "feed_m_s": ("--feed-mm-s", 1e3, "mm/s"),
+           "accel_m_s2": ("--accel", 1.0, "m/s²")}
 DEFAULT_RADIUS_M = 0.02
 DEFAULT_FEED_M_S = 0.05
 DEFAULT_ACCEL_M_S2 = 5.0
@@ -87,10 +93,12 @@ class CircularTest:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for a set-up that cannot be a circular test."""
-        for name in ("radius_m", "feed_m_s", "accel_m_s2"):
+        check_options(self.run)
+        for name, (option, factor, unit) in OPTIONS.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"circular test: {name} must be a positive number, got {value!r}")
+                shown = f"{value * factor:g}" if isinstance(value, (int, float)) else repr(value)
+                raise ConfigError(f"circular test: {option} must be a positive number of {unit}, got {shown}")
         if not (math.isfinite(self.run_in_deg) and 0 <= self.run_in_deg <= 3600):
             raise ConfigError(f"circular test: the run-in arc must be 0 to 3600 deg, got {self.run_in_deg!r}")
         if not (isinstance(self.revolutions, int) and 1 <= self.revolutions <= 100):
@@ -203,6 +211,11 @@ def run_circular_test(test: CircularTest) -> CircularTestReport:
     """
     test.validate()
     windows = {d: evaluation_window(test, d) for d in test.directions}
+    step = test.run.step_s
+    check_step_budget(sum(math.ceil(w.end_s / step - 1e-9) + 1 for w in windows.values()), test.run.max_steps,
+                      MAX_STEPS, f"the circular test ({', '.join(test.directions)})",
+                      "give a smaller --radius-mm (it is in mm), a higher --feed-mm-s, fewer --revolutions, a "
+                      "shorter --run-in-deg or a longer --step")
     result: dict[str, Any] = {"status": "running", "test": test.describe()}
     traces: dict[str, list[CircleTrace]] = {}
     if test.out is None:
@@ -226,6 +239,16 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                       result: dict[str, Any], traces_by_view: dict[str, list[CircleTrace]]) -> int:
     """Run each direction, evaluate both views into ``result`` and ``traces_by_view``; write the direction
     tables and plots into ``staging`` (``None``: write nothing)."""
+    from cosim.results.progress import Progress
+
+    stages = len(test.directions) + 1 + (0 if staging is None else 1 + (2 if test.run.plot else 0))
+    with Progress(stages, "circular-test", unit="stage", enabled=test.run.progress) as bar:
+        return _stages(test, staging, windows, result, traces_by_view, bar)
+
+
+def _stages(test: CircularTest, staging: Path | None, windows: dict[str, EvaluationWindow], result: dict[str, Any],
+            traces_by_view: dict[str, list[CircleTrace]], bar) -> int:
+    """The runs, the evaluation, the tables and the plots of :func:`_run_and_evaluate`, each a stage of ``bar``."""
     reports: dict[str, RunReport] = {}
     result["runs"] = {}
     for direction in test.directions:
@@ -234,11 +257,14 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
         config = dataclasses.replace(test.run, trajectory=test.trajectory_spec(direction),
                                      out=None if staging is None else staging / direction,
                                      stop_time_s=math.ceil(window.end_s / step - 1e-9) * step + step,
-                                     timeseries_format="csv")
+                                     timeseries_format="csv", progress=False)  # the test's bar shows it
         report = run(config)
+        bar.advance(run=direction)
         reports[direction] = report
         result["runs"][direction] = {"folder": direction, "status": report.summary.get("status"),
-                                     "evaluated_from_s": window.start_s, "evaluated_to_s": window.end_s}
+                                     "evaluated_from_s": window.start_s, "evaluated_to_s": window.end_s,
+                                     "contour_error_mean_um": report.summary.get("contour_error_mean_um"),
+                                     "contour_error_max_um": report.summary.get("contour_error_max_um")}
         if report.exit_code != 0:
             result.update(status="failed", exit_code=report.exit_code,
                           error=f"the {direction.upper()} run failed: {report.summary.get('error')}")
@@ -264,10 +290,12 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                                      "those of the feedback signals"))
     result.update(evaluated["tool_point"][1])
     result["feedback"] = {"source": "x, y (the position feedback, ISO 230-4 Annex E)", **evaluated["feedback"][1]}
+    bar.advance(evaluated="ISO 230-4 and diagnostics")
     if staging is None:
         return 0
     for direction in test.directions:
         _write_direction_csv(staging / direction / "circular.csv", data[direction], test.nominal, has_tool_point)
+    bar.advance(written="circular.csv")
     if test.run.plot:
         from cosim.results.plots_polar import plot_polar
 
@@ -279,6 +307,7 @@ def _run_and_evaluate(test: CircularTest, staging: Path | None, windows: dict[st
                      f"R {test.radius_m * 1e3:g} mm, F {test.feed_m_s * 1e3:g} mm/s")
             scale = plot_polar(traces, test.nominal, staging / name, title, figures, test.polar_scale_um)
             result["plots"].append({"file": name, "view": view, "um_per_division": scale})
+            bar.advance(plot=name)
     return 0
 
 
@@ -364,9 +393,19 @@ def format_table(result: dict) -> str:
             ("least-squares centre offset Y", "lsc_centre_offset_y_um", "µm"),
             ("cyclic error X", "cyclic_error_x_um", "µm"), ("cyclic error Y", "cyclic_error_y_um", "µm")]
     fb = result.get("feedback", {})
-    lines = [f"{'':52} {'tool point':>22} {'feedback':>22}"]
-    for label, key, unit in rows:
-        lines.append(f"{label + ' [' + unit + ']':52} {_figure(result, key):>22} {_figure(fb, key):>22}")
+    no_tool_point = str(result.get("tool_point_source", "")).startswith("x, y")
+    labels = [f"{label} [{unit}]" for label, _, unit in rows]
+    cells = [[*_figure_cells(result, key), *_figure_cells(fb, key)] for _, key, _ in rows]
+    width = max(map(len, labels))
+    widths = [max(len(row[k]) for row in cells) for k in range(4)]
+    view_widths = [widths[0] + 1 + widths[1], widths[2] + 1 + widths[3]]
+    heads = ["tool point" + ("*" if no_tool_point else ""), "feedback"]
+    lines = [f"{'':{width}}  {heads[0]:>{view_widths[0]}}  {heads[1]:>{view_widths[1]}}".rstrip()]
+    for label, (v1, u1, v2, u2) in zip(labels, cells):
+        lines.append(f"{label:{width}}  {v1:>{widths[0]}} {u1:<{widths[1]}}  {v2:>{widths[2]}} {u2:<{widths[3]}}"
+                     .rstrip())
+    if no_tool_point:
+        lines.append("* the plant outputs no tool point (x_true, y_true): this column repeats the feedback")
     for view, figures in (("tool point", result), ("feedback", fb)):
         for key, reason in (figures.get("not_resolved") or {}).items():
             lines.append(f"not resolved, {view}, {key}: {reason}")
@@ -378,13 +417,13 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _figure(figures: dict, key: str) -> str:
-    """A figure with its 3-sigma uncertainty where it has one, or why it was not resolved."""
+def _figure_cells(figures: dict, key: str) -> tuple[str, str]:
+    """A figure as (value, ``± 3 sigma`` or empty), or ("not resolved", "")."""
     if key in (figures.get("not_resolved") or {}):
-        return "not resolved"
+        return "not resolved", ""
     sigma = (figures.get("uncertainty_um") or {}).get(key)
     text = _fmt(figures.get(key))
-    return text if sigma is None or text == "-" else f"{text} ± {_fmt(3 * sigma)}"
+    return text, "" if sigma is None or text == "-" else f"± {_fmt(3 * sigma)}"
 
 
 def _fmt(value: Any) -> str:
