@@ -100,6 +100,10 @@ class DobAxis:
     ``y`` enters relative to the first measurement: ``Q·Pn^-1`` has a zero at z = 1, so this is
     exactly the filter having rested at that position, and it keeps the numbers small.
 
+    With ``delay_steps = d`` the command input is delayed by d samples, ``d_hat = Q·Pn^-1·y - Q·z^-d·u``: the
+    nominal model is then ``Pn z^-d``, a plant whose command acts d samples late (a dead time of the drive),
+    and the observer no longer reads that lag as a disturbance (a Smith-predictor-like structure).
+
     ``u`` is the command actually applied, after the limit, so the estimate never winds up.
     Tustin gives ``Q`` a direct feedthrough ``q0`` (< 1), so ``d_hat`` and ``u = sat(u_c - d_hat)``
     depend on each other within the sample; :attr:`step` solves that small equation exactly,
@@ -116,14 +120,21 @@ class DobAxis:
         Q·(u - u_known)``) and the two do not count the same disturbance twice. A closure over
         float locals (the fastest form in Python); :meth:`reset` replaces it.
     y_num, u_num, den : ndarray
-        The discrete filters ``Q·Pn^-1`` and ``Q`` in powers of ``z^-1``.
+        The discrete filters ``Q·Pn^-1`` and ``Q·z^-d`` in powers of ``z^-1``, padded to one length.
+    delay_steps : int
+        The command input's delay d [samples].
     """
 
-    def __init__(self, q_filter: UmenoHoriQ, axis: NominalAxis, sample_time_s: float) -> None:
+    def __init__(self, q_filter: UmenoHoriQ, axis: NominalAxis, sample_time_s: float, delay_steps: int = 0) -> None:
         y_num, den_y = discretise_tustin(*q_filter.times_inverse_plant(axis), sample_time_s)
         u_num, den_u = discretise_tustin(*q_filter.transfer_function(), sample_time_s)
         if not np.allclose(den_y, den_u, rtol=1e-12, atol=1e-15):
             raise AssertionError("Q and Q·Pn^-1 must share the denominator")
+        self.delay_steps = int(delay_steps)
+        if self.delay_steps:
+            pad = np.zeros(self.delay_steps)
+            y_num, u_num, den_u = (np.concatenate([y_num, pad]), np.concatenate([pad, u_num]),
+                                   np.concatenate([den_u, pad]))
         self.y_num, self.u_num, self.den = y_num, u_num, den_u
         self.order = len(den_u) - 1
         self.reset()

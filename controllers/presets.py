@@ -245,6 +245,12 @@ class CrossCoupledDob(CrossCoupled):
         N and r of eq. 10; default 4 and 2 (eq. 11). r >= 2.
     q_coefficients : sequence of float or str, optional
         ``a_1..a_N`` (comma-separated in ``--param``); binomial by default.
+    dob_delay_steps : int
+        Dead time of the plant's command [samples] that the observer's nominal model includes, ``Pn z^-d``:
+        its command input is delayed by as much (default 0).
+    dob_delay_steps_x, dob_delay_steps_y : int, optional
+        The same for one axis (default ``dob_delay_steps``; ``cosim tune`` sets them from the identified dead
+        times).
     **kwargs
         :class:`CrossCoupled` parameters.
     """
@@ -255,8 +261,14 @@ class CrossCoupledDob(CrossCoupled):
 
     def __init__(self, sample_time_s: float, nominal: NominalPlant, *, tau_s: float = 0.015,
                  tau_motor_s: float = 0.004, dob_sensor: str | None = None, q_order: int = 4,
-                 q_rel_degree: int = 2, q_coefficients: Any = None, **kwargs: Any) -> None:
+                 q_rel_degree: int = 2, q_coefficients: Any = None, dob_delay_steps: int = 0,
+                 dob_delay_steps_x: int | None = None, dob_delay_steps_y: int | None = None, **kwargs: Any) -> None:
         super().__init__(sample_time_s, nominal, **kwargs)
+        self.dob_delay_steps = as_int("dob_delay_steps", dob_delay_steps, minimum=0)
+        self.dob_delay_steps_x = (self.dob_delay_steps if dob_delay_steps_x is None
+                                  else as_int("dob_delay_steps_x", dob_delay_steps_x, minimum=0))
+        self.dob_delay_steps_y = (self.dob_delay_steps if dob_delay_steps_y is None
+                                  else as_int("dob_delay_steps_y", dob_delay_steps_y, minimum=0))
         self.dob_sensor = as_choice("dob_sensor", dob_sensor or self.default_dob_sensor, DOB_SENSORS)
         shape = dict(order=as_int("q_order", q_order, minimum=2),
                      relative_degree=as_int("q_rel_degree", q_rel_degree, minimum=2),
@@ -265,10 +277,11 @@ class CrossCoupledDob(CrossCoupled):
         self.q_filter_motor = UmenoHoriQ(tau_s=as_float("tau_motor_s", tau_motor_s, positive=True), **shape)
         table = self.dob_sensor in ("table", "auto")
         motor = self.dob_sensor in ("motor", "auto")
-        self.dob_x = DobAxis(self.q_filter, nominal.x, self.sample_time_s) if table else None
-        self.dob_y = DobAxis(self.q_filter, nominal.y, self.sample_time_s) if table else None
-        self.dob_motor_x = DobAxis(self.q_filter_motor, nominal.x, self.sample_time_s) if motor else None
-        self.dob_motor_y = DobAxis(self.q_filter_motor, nominal.y, self.sample_time_s) if motor else None
+        dx, dy = self.dob_delay_steps_x, self.dob_delay_steps_y
+        self.dob_x = DobAxis(self.q_filter, nominal.x, self.sample_time_s, dx) if table else None
+        self.dob_y = DobAxis(self.q_filter, nominal.y, self.sample_time_s, dy) if table else None
+        self.dob_motor_x = DobAxis(self.q_filter_motor, nominal.x, self.sample_time_s, dx) if motor else None
+        self.dob_motor_y = DobAxis(self.q_filter_motor, nominal.y, self.sample_time_s, dy) if motor else None
         self._lead_x = nominal.x.lead_m_per_rad
         self._lead_y = nominal.y.lead_m_per_rad
         self._reset_observers()
@@ -314,7 +327,9 @@ class CrossCoupledDob(CrossCoupled):
         q = self.q_filter
         return {**super().parameters(), "tau_s": q.tau_s, "tau_motor_s": self.q_filter_motor.tau_s,
                 "dob_sensor": self.dob_sensor, "dob_sensor_used": self.dob_sensor_used, "q_order": q.order,
-                "q_rel_degree": q.relative_degree, "q_coefficients": list(q.coefficients)}
+                "q_rel_degree": q.relative_degree, "q_coefficients": list(q.coefficients),
+                "dob_delay_steps": self.dob_delay_steps, "dob_delay_steps_x": self.dob_delay_steps_x,
+                "dob_delay_steps_y": self.dob_delay_steps_y}
 
     @property
     def dob_sensor_used(self) -> str | None:

@@ -251,7 +251,7 @@ def test_cosim_tune_exits_non_zero_with_the_reason_when_nothing_meets_the_margin
     plant, identified = plants["screw"]
     monkeypatch.setattr(margins, "MIN_PHASE_MARGIN_DEG", 89.0)  # a phase margin no design of the grid has
     code = main(["tune", "--plant", str(plant), "--identified", str(identified), "--out", str(tmp_path / "t")])
-    assert code == 1
+    assert code == 16 == TuningError.exit_code
     err = capsys.readouterr().err
     assert "no design meets the margins" in err and "phase margin" in err
     assert not (tmp_path / "t" / "tuned.toml").exists()

@@ -140,6 +140,8 @@ class TuningError(CosimError):
     """``cosim tune`` found no design to write: none met the margins, or the best was worse in simulation than the
     preset's defaults (what it found is in ``tuned.json``)."""
 
+    exit_code = 16
+
 
 class LimitError(ConfigError):
     """The run or sweep would be larger than a sane limit; an explicit ``--max-steps`` / ``--max-points`` allows
@@ -163,6 +165,7 @@ EXIT_CODES = {
     13: "the --out folder is in use by another run",
     14: "FMU asked to end the simulation (FMI 3.0 terminateSimulation)",
     15: "the run ended but its result is not meaningful: it diverged or its command sat at the limit",
+    16: "cosim tune found no design that meets the margins and beats the preset's defaults (nothing written)",
     130: "interrupted (Ctrl-C)",
     143: "terminated (SIGTERM): handled as Ctrl-C, the results so far kept",
 }

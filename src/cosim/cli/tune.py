@@ -41,7 +41,7 @@ def register_cli(subparsers: Any) -> None:
                     "identified model and on the measured frequency response, and proves the best design on the "
                     "plant itself (the trajectory and a circular test) against the preset's defaults. Writes "
                     "tuned.toml (for `cosim run --tuned`), tuned.json (margins, choices, figures before and after) "
-                    "and plots. Exit code 1 with the reason when no design meets the margins or beats the defaults.")
+                    "and plots. Exit code 16 with the reason when no design meets the margins and beats the defaults.")
     p.add_argument("--fmu", type=Path, help="plant FMU with cosim's signal names (default: the bundled XY table)")
     p.add_argument("--plant", type=Path, metavar="PLANT.toml", help="plant description file (instead of --fmu)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -88,6 +89,8 @@ def candidate_grid(preset: str, knowledge: PlantKnowledge) -> list[dict[str, Any
     advance each axis's dead time in samples."""
     observer, feedforward = PRESETS[preset]
     fixed: dict[str, Any] = {}
+    if observer:
+        fixed.update(observer_delay_parameters(knowledge))
     if feedforward:
         fixed.update(advance_parameters(knowledge, 0.0))
     designs = []
@@ -97,6 +100,12 @@ def candidate_grid(preset: str, knowledge: PlantKnowledge) -> list[dict[str, Any
     for bandwidth, ratio, extra in itertools.product(BANDWIDTHS_RAD_S, ratios, observers):
         designs.append({"bandwidth_rad_s": bandwidth, **ratio, **extra, **fixed})
     return designs
+
+
+def observer_delay_parameters(knowledge: PlantKnowledge) -> dict[str, int]:
+    """The observer's nominal dead time of each axis, its identified dead time in samples (the observer then
+    compares the position with the command as delayed as the plant's)."""
+    return {f"dob_delay_steps_{a}": int(knowledge.models[a].delay_steps) for a in ("x", "y")}
 
 
 def advance_parameters(knowledge: PlantKnowledge, extra_steps: float) -> dict[str, float]:
@@ -159,6 +168,53 @@ def advance_refinements(preset: str, best: Candidate, knowledge: PlantKnowledge)
 
 Simulator = Callable[[Mapping[str, Any]], dict[str, Any]]
 
+#: Steps of the local search: parameter -> factor by which a step moves it up or down.
+LOCAL_STEPS = {"bandwidth_rad_s": 1.15, "tau_s": 1.3, "tau_motor_s": 1.3, "ccc_gain_ratio": 1.5}
+#: Bounds of the local search per parameter (the grid's span and a little beyond).
+LOCAL_BOUNDS = {"bandwidth_rad_s": (5.0, 120.0), "tau_s": (0.001, 0.03), "tau_motor_s": (0.001, 0.03),
+                "ccc_gain_ratio": (0.1, 8.0)}
+#: Most simulations the local search may spend.
+LOCAL_BUDGET = 24
+
+
+def local_search(preset: str, start: Candidate, knowledge: PlantKnowledge, simulate: Simulator,
+                 budget: int = LOCAL_BUDGET) -> tuple[Candidate, list[Candidate]]:
+    """A compass search in simulation from ``start``: each parameter of :data:`LOCAL_STEPS` that the design has
+    is moved up and down by its factor; a move is kept when its design meets the margins and its simulated mean
+    contour error is smaller. The steps halve (in log) when no move helps, until ``budget`` runs are spent.
+
+    Returns
+    -------
+    (best, tried)
+        The best design found (``start`` if none beat it) and every candidate tried.
+    """
+    best = start
+    tried: list[Candidate] = []
+    steps = {k: v for k, v in LOCAL_STEPS.items() if k in start.params}
+    runs = 0
+    for _ in range(3):  # step sizes: the factors, their square roots, their fourth roots
+        improved = True
+        while improved and runs < budget:
+            improved = False
+            for key, factor in steps.items():
+                for direction in (1.0, -1.0):
+                    low, high = LOCAL_BOUNDS[key]
+                    value = float(np.clip(best.params[key] * factor ** direction, low, high))
+                    if value == best.params[key] or runs >= budget:
+                        continue
+                    trial = Candidate({**best.params, key: round(value, 6)})
+                    trial.margins = check_margins(preset, trial.params, knowledge)
+                    tried.append(trial)
+                    if not trial.meets_margins:
+                        continue
+                    trial.simulated = simulate(trial.params)
+                    runs += 1
+                    if trial.score < best.score:
+                        best, improved = trial, True
+                        break
+        steps = {k: math.sqrt(v) for k, v in steps.items()}
+    return best, tried
+
 
 def checked_grid(preset: str, knowledge: PlantKnowledge) -> list[Candidate]:
     """The candidates of :func:`candidate_grid` with their margins, each design family (all but the bandwidth)
@@ -218,4 +274,7 @@ def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
     progress(f"simulated {len(second)} CCC gains and {sum(c.simulated is not None for c in extra)} feedforward "
              "advances")
     best = min([best, *extra], key=lambda c: c.score)
-    return best, grid + first + second + extra
+    best, local = local_search(preset, best, knowledge, simulate)
+    progress(f"local search: {sum(c.simulated is not None for c in local)} designs simulated, best "
+             f"{best.score:.4g} um")
+    return best, grid + first + second + extra + local

@@ -223,9 +223,7 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
              f"{default.get('contour_error_mean_um')}); circular tests of the defaults and {len(finalists)} designs")
     circle_default = proof.circular_test_figures(run_base, preset, {}, work / "proof" / "default" if write else None)
     circles = [proof.circular_test_figures(run_base, preset, c.params, None) for c in finalists]
-    best, circle_tuned = min(zip(finalists, circles),
-                             key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
-                                                                        circle_default))
+    best, circle_tuned = _proved_best(finalists, circles, default, circle_default, noise_um)
     if write:  # its polar plots
         circle_tuned = proof.circular_test_figures(run_base, preset, best.params, work / "proof" / "tuned")
     data.update(parameters=best.params, margins=best.margins, choices=_choices(preset, best, knowledge, simulated[0]),
@@ -247,6 +245,19 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
     data.update(written=True, reason="meets the margins on the model and the measured response, and beats the "
                                      "defaults in simulation")
     return TuneReport(preset, dict(best.params), data, text, None, None, knowledge)
+
+
+def _proved_best(finalists: list[design.Candidate], circles: list[dict[str, Any]], default: dict[str, Any],
+                 circle_default: dict[str, Any], noise_um: float) -> tuple[design.Candidate, dict[str, Any]]:
+    """Of the finalists not worse than the defaults (trajectory and circular test), the best on the trajectory;
+    if every one is worse, the least worse relative to the defaults."""
+    pairs = list(zip(finalists, circles))
+    proved = [(c, circle) for c, circle in pairs
+              if proof.worse_than_default(c.simulated, circle, default, circle_default, noise_um) is None]
+    if proved:
+        return min(proved, key=lambda pair: pair[0].score)
+    return min(pairs, key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
+                                                                  circle_default))
 
 
 def _slack_of(candidate: design.Candidate) -> float:
