@@ -76,6 +76,35 @@ def test_observer_leaves_a_known_compensation_out_of_its_estimate():
     assert u == 10.0
 
 
+def test_a_delayed_observer_filters_the_command_delayed_by_whole_samples():
+    """With dob_delay_steps = d the observer's command input is ``Q z^-d``: at a fixed position, its estimate is
+    ``-Q`` of the applied command d samples earlier (checked with scipy's lfilter on the undelayed ``Q``)."""
+    from scipy import signal
+
+    plain = DobAxis(UmenoHoriQ(tau_s=0.004), NOMINAL.x, T)
+    late = DobAxis(UmenoHoriQ(tau_s=0.004), NOMINAL.x, T, delay_steps=2)
+    assert late.delay_steps == 2 and late.u_num[0] == late.u_num[1] == 0.0
+    commands = np.random.default_rng(3).uniform(-1.0, 1.0, 300)
+    applied, estimates = [], []
+    for u_c in commands:
+        d_hat, u = late.step(0.0, u_c, 10.0)
+        applied.append(u)
+        estimates.append(d_hat)
+    delayed = np.concatenate([np.zeros(2), applied[:-2]])
+    expected = -signal.lfilter(plain.u_num, plain.den, delayed)
+    np.testing.assert_allclose(estimates, expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(estimates, commands - np.asarray(applied), atol=1e-12)  # u = u_c - d_hat
+
+
+def test_dob_delay_steps_per_axis_reach_the_loop_of_each_axis():
+    c = make_controller("ccc_dob", T, NOMINAL, {"dob_delay_steps_x": 1})
+    assert c.parameters()["dob_delay_steps_x"] == 1 and c.parameters()["dob_delay_steps_y"] == 0
+    x, y = c.axis_loop("x"), c.axis_loop("y")
+    np.testing.assert_array_equal(x.u_num, np.concatenate([[0.0], y.u_num]))
+    with pytest.raises(ConfigError, match="dob_delay_steps"):
+        make_controller("2dof", T, NOMINAL, {"dob_delay_steps": -1})
+
+
 def _outputs(controller, theta: bool):
     ref = Reference(x=0.01, y=0.002, vx=0.03, vy=-0.01, ax=0.1, ay=0.2, tx=0.95, ty=-0.31)
     outs = []

@@ -4,7 +4,9 @@ step of dead time. The X axis is the one under test; Y is a plain 20 kg axis.
 
 The margins of what is written are checked here on the measured frequency response with an open loop assembled
 independently of cosim.tuning (from the preset's own observer polynomials); the tuned run is compared with a
-coarse grid of the same preset over bandwidth_rad_s 10-80 x tau 2-20 ms (the full grid is benchmarks/bench_tune.py).
+grid of the same preset over the issue's span, bandwidth_rad_s 10-80 x tau 2-20 ms, that holds the best point of
+each plant's finer grid in benchmarks/bench_tune.py (30 rad/s x 8 ms on the soft screw and the delay; 10 rad/s x
+2 ms on the light axis).
 """
 
 from __future__ import annotations
@@ -32,9 +34,9 @@ PLANTS = {
     "screw": ({"m1": 8.0, "m2": 12.0, "k12": 3e5, "c12": 100.0, "c1": 100.0}, True),
     "delay": ({"m1": 20.0, "c1": 100.0, "delay_steps": 1}, False),
 }
-#: The coarse grid of the comparison (the issue's span, 10-80 rad/s x 2-20 ms).
-GRID_BANDWIDTHS = (10.0, 20.0, 40.0, 80.0)
-GRID_TAUS = (0.002, 0.005, 0.01, 0.02)
+#: The grid of the comparison (the issue's span, 10-80 rad/s x 2-20 ms).
+GRID_BANDWIDTHS = (10.0, 20.0, 30.0, 40.0, 80.0)
+GRID_TAUS = (0.002, 0.005, 0.008, 0.02)
 
 
 @pytest.fixture(scope="module")
@@ -115,26 +117,32 @@ def measured_margins(tuned_file, identified):
     return margins
 
 
-def grid_best(plant, identified, tau_key):
-    """The best mean contour error [um] of the grid among the runs with no health warning, and of all runs."""
+@pytest.fixture(scope="module")
+def grid_best(lab):
+    """Per plant, the best mean contour error [um] of the grid among the runs with no health warning (the
+    standard the tuned run meets), computed once."""
+    _, plants = lab
     logging.getLogger("cosim").setLevel(logging.ERROR)
-    healthy, every = [], []
+    best = {}
     try:
-        for bandwidth in GRID_BANDWIDTHS:
-            for tau in GRID_TAUS:
-                r = cosim.simulate(plant=plant, controller="2dof", identified=identified, plot=False,
-                                   controller_params={"bandwidth_rad_s": bandwidth, tau_key: tau})
-                if r.ok and r.summary["health"]["status"] == "healthy":
-                    every.append(r.summary["contour_error_mean_um"])
-                    if not r.summary["health"]["warnings"]:
-                        healthy.append(r.summary["contour_error_mean_um"])
+        for name, (plant, identified) in plants.items():
+            tau_key = "tau_motor_s" if PLANTS[name][1] else "tau_s"
+            clean = []
+            for bandwidth in GRID_BANDWIDTHS:
+                for tau in GRID_TAUS:
+                    r = cosim.simulate(plant=plant, controller="2dof", identified=identified, plot=False,
+                                       controller_params={"bandwidth_rad_s": bandwidth, tau_key: tau})
+                    if r.ok and r.summary["health"]["status"] == "healthy" and not r.summary["health"]["warnings"]:
+                        clean.append(r.summary["contour_error_mean_um"])
+            best[name] = min(clean, default=math.inf)
     finally:
         logging.getLogger("cosim").setLevel(logging.NOTSET)
-    return min(healthy, default=math.inf), min(every, default=math.inf)
+    return best
 
 
-@pytest.mark.parametrize("name", ["light", "screw"])
-def test_the_tuned_design_meets_the_margins_on_the_measured_response_and_beats_the_grid(lab, tuned, name):
+@pytest.mark.parametrize("name", ["light", "screw", "delay"])
+def test_the_tuned_design_meets_the_margins_on_the_measured_response_and_is_within_20_percent_of_the_grid(
+        lab, tuned, grid_best, name):
     _, plants = lab
     plant, identified = plants[name]
     result, out = tuned[name]
@@ -146,9 +154,8 @@ def test_the_tuned_design_meets_the_margins_on_the_measured_response_and_beats_t
     assert run.summary["health"]["warnings"] == []
     assert run.summary["tuned"]["parameters"] == result.parameters
     assert run.summary["contour_error_mean_um"] == pytest.approx(result.after["trajectory"]["contour_error_mean_um"])
-    tau_key = "tau_motor_s" if PLANTS[name][1] else "tau_s"
-    best_healthy, _ = grid_best(plant, identified, tau_key)
-    assert run.summary["contour_error_mean_um"] <= 1.2 * best_healthy
+    assert math.isfinite(grid_best[name])
+    assert run.summary["contour_error_mean_um"] <= 1.2 * grid_best[name]
 
 
 def test_the_written_files_hold_the_model_the_preset_and_the_figures(lab, tuned):
@@ -175,13 +182,13 @@ def test_the_dead_time_is_identified_and_sets_the_feedforward_advance_of_its_axi
     assert plant.mechanics.y.dead_time is None
     assert plant.x.J == pytest.approx(20.0, rel=0.02)  # not biased by the delay
     result, out = tuned["delay"]
+    assert isinstance(result, cosim.Tuned), result
     data = json.loads((out / "tuned.json").read_text())
     assert data["identified_model"]["x"]["structure"] == "rigid + dead time"
     params = data["parameters"]
+    # the observer's nominal model and the feedforward both take the x axis's one sample
+    assert (params["dob_delay_steps_x"], params["dob_delay_steps_y"]) == (1, 0)
     assert params["ff_advance_steps_x"] - params["ff_advance_steps_y"] == 1.0
-    if isinstance(result, TuningError):  # refused: what it found is kept, and the message says why
-        assert data["written"] is False and not (out / "tuned.toml").exists()
-        assert "worse than the 2dof defaults" in str(result) and "tuned.json" in str(result)
 
 
 def load_tuned_or_identified(path):
@@ -268,5 +275,5 @@ def test_a_check_case_runs_its_tuned_file(tmp_path, lab, tuned, capsys):
     case.write_text(f'description = "the tuned soft screw"\nplant = "{plant}"\ntuned = "{out / "tuned.toml"}"\n'
                     f'trajectory = "circle"\n\n[limits]\ncontour_error_mean_mm = {{ max = {limit_mm!r} }}\n')
     assert main(["check", str(case.parent), "--out", str(tmp_path / "check")]) == 0
-    summary = json.loads(next((tmp_path / "check").rglob("summary.json")).read_text())
+    summary = json.loads((tmp_path / "check" / "tuned_screw" / "summary.json").read_text())
     assert summary["tuned"]["parameters"] == result.parameters
