@@ -169,19 +169,27 @@ def advance_refinements(preset: str, best: Candidate, knowledge: PlantKnowledge)
 Simulator = Callable[[Mapping[str, Any]], dict[str, Any]]
 
 #: Steps of the local search: parameter -> factor by which a step moves it up or down.
-LOCAL_STEPS = {"bandwidth_rad_s": 1.15, "tau_s": 1.3, "tau_motor_s": 1.3, "ccc_gain_ratio": 1.5}
+LOCAL_STEPS = {"bandwidth_rad_s": 1.15, "tau_s": 1.3, "tau_motor_s": 1.3, "ccc_gain_ratio": 1.5,
+               "blend_time_s": 2.0}
 #: Bounds of the local search per parameter (the grid's span and a little beyond).
 LOCAL_BOUNDS = {"bandwidth_rad_s": (5.0, 120.0), "tau_s": (0.001, 0.03), "tau_motor_s": (0.001, 0.03),
-                "ccc_gain_ratio": (0.1, 8.0)}
-#: Most simulations the local search may spend.
-LOCAL_BUDGET = 24
+                "ccc_gain_ratio": (0.1, 8.0), "blend_time_s": (0.005, 0.2)}
+#: The 2dof preset's blend time of the table scale into the motor-encoder observer [s] (its default).
+DEFAULT_BLEND_TIME_S = 0.02
+#: Most simulations the local search may spend (shared by its starts).
+LOCAL_BUDGET = 45
+#: How many designs the local search starts from.
+LOCAL_STARTS = 3
 
 
 def local_search(preset: str, start: Candidate, knowledge: PlantKnowledge, simulate: Simulator,
-                 budget: int = LOCAL_BUDGET) -> tuple[Candidate, list[Candidate]]:
+                 budget: int = LOCAL_BUDGET, objective: Callable[[Candidate], float] = lambda c: c.score
+                 ) -> tuple[Candidate, list[Candidate]]:
     """A compass search in simulation from ``start``: each parameter of :data:`LOCAL_STEPS` that the design has
-    is moved up and down by its factor; a move is kept when its design meets the margins and its simulated mean
-    contour error is smaller. The steps halve (in log) when no move helps, until ``budget`` runs are spent.
+    (and, for ``2dof`` on the motor encoder, the blend time of the scale into the observer, which shapes the
+    loop between the motor and the table) is moved up and down by its factor; a move is kept when its design
+    meets the margins and its ``objective`` (default: the simulated mean contour error) is smaller. The steps
+    halve (in log) when no move helps, until ``budget`` runs are spent.
 
     Returns
     -------
@@ -189,8 +197,10 @@ def local_search(preset: str, start: Candidate, knowledge: PlantKnowledge, simul
         The best design found (``start`` if none beat it) and every candidate tried.
     """
     best = start
+    if preset == "2dof" and start.params.get("dob_sensor") == "motor" and "blend_time_s" not in start.params:
+        best = dataclasses.replace(start, params={**start.params, "blend_time_s": DEFAULT_BLEND_TIME_S})
     tried: list[Candidate] = []
-    steps = {k: v for k, v in LOCAL_STEPS.items() if k in start.params}
+    steps = {k: v for k, v in LOCAL_STEPS.items() if k in best.params}
     runs = 0
     for _ in range(3):  # step sizes: the factors, their square roots, their fourth roots
         improved = True
@@ -209,7 +219,7 @@ def local_search(preset: str, start: Candidate, knowledge: PlantKnowledge, simul
                         continue
                     trial.simulated = simulate(trial.params)
                     runs += 1
-                    if trial.score < best.score:
+                    if objective(trial) < objective(best):
                         best, improved = trial, True
                         break
         steps = {k: math.sqrt(v) for k, v in steps.items()}
@@ -274,7 +284,23 @@ def search(preset: str, knowledge: PlantKnowledge, simulate: Simulator,
     progress(f"simulated {len(second)} CCC gains and {sum(c.simulated is not None for c in extra)} feedforward "
              "advances")
     best = min([best, *extra], key=lambda c: c.score)
-    best, local = local_search(preset, best, knowledge, simulate)
-    progress(f"local search: {sum(c.simulated is not None for c in local)} designs simulated, best "
-             f"{best.score:.4g} um")
+    starts = local_starts([best, *ranked, *second, *extra])
+    local: list[Candidate] = []
+    for start in starts:
+        found, tried = local_search(preset, start, knowledge, simulate, LOCAL_BUDGET // len(starts))
+        local += tried
+        best = min([best, found], key=lambda c: c.score)
+    progress(f"local search from {len(starts)} designs: {sum(c.simulated is not None for c in local)} simulated, "
+             f"best {best.score:.4g} um")
     return best, grid + first + second + extra + local
+
+
+def local_starts(simulated: list[Candidate], count: int = LOCAL_STARTS) -> list[Candidate]:
+    """Where the local search starts: the best simulated design of each Q-filter shape (the shape is not searched
+    locally), the ``count`` best of them."""
+    best: dict[Any, Candidate] = {}
+    for c in simulated:
+        key = (c.params.get("q_order"), c.params.get("q_rel_degree"))
+        if math.isfinite(c.score) and (key not in best or c.score < best[key].score):
+            best[key] = c
+    return sorted(best.values(), key=lambda c: c.score)[:count]

@@ -224,6 +224,12 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
     circle_default = proof.circular_test_figures(run_base, preset, {}, work / "proof" / "default" if write else None)
     circles = [proof.circular_test_figures(run_base, preset, c.params, None) for c in finalists]
     best, circle_tuned = _proved_best(finalists, circles, default, circle_default, noise_um)
+    if proof.worse_than_default(best.simulated, circle_tuned, default, circle_default, noise_um) is not None:
+        progress("the best is worse than the defaults in simulation: a local search on both (trajectory and "
+                 "circular test)")
+        best, circle_tuned, proved = _search_on_the_proof(run_base, preset, best, circle_tuned, knowledge, default,
+                                                          circle_default, simulated)
+        candidates += proved
     if write:  # its polar plots
         circle_tuned = proof.circular_test_figures(run_base, preset, best.params, work / "proof" / "tuned")
     data.update(parameters=best.params, margins=best.margins, choices=_choices(preset, best, knowledge, simulated[0]),
@@ -258,6 +264,32 @@ def _proved_best(finalists: list[design.Candidate], circles: list[dict[str, Any]
         return min(proved, key=lambda pair: pair[0].score)
     return min(pairs, key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
                                                                   circle_default))
+
+
+#: Most designs the local search on the proof runs (each: the trajectory and a circular test).
+PROOF_SEARCH_BUDGET = 12
+
+
+def _search_on_the_proof(run_base: RunConfig, preset: str, start: design.Candidate, start_circle: dict[str, Any],
+                         knowledge: design.PlantKnowledge, default: dict[str, Any], circle_default: dict[str, Any],
+                         simulated: list[int]) -> tuple[design.Candidate, dict[str, Any], list[design.Candidate]]:
+    """A local search (:func:`cosim.tuning.design.local_search`) from ``start`` whose objective is the proof's: the
+    worse of the trajectory's and the circular test's mean contour error relative to the defaults'.
+
+    Returns the best design, its circular test and every design tried."""
+    circles = {id(start): start_circle}
+
+    def run_trajectory(params):
+        simulated[0] += 1
+        return proof.run_figures(run_base, preset, params)
+
+    def objective(c: design.Candidate) -> float:
+        if id(c) not in circles:
+            circles[id(c)] = proof.circular_test_figures(run_base, preset, c.params, None)
+        return proof.relative_to_default(c.simulated, circles[id(c)], default, circle_default)
+
+    best, tried = design.local_search(preset, start, knowledge, run_trajectory, PROOF_SEARCH_BUDGET, objective)
+    return best, circles[id(best)], tried
 
 
 def _slack_of(candidate: design.Candidate) -> float:
