@@ -64,6 +64,8 @@ COMBINATIONS = [
               "screw_stiffness_y_N_m": 3e6, "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6,
               "contour_estimate": "linear"}, {"scenario": "dc_disturbance"}),
     ("2dof", {**MECHANICS, "tau_motor_s": 0.0005}, {"scenario": "dc_disturbance"}),  # saturates
+    ("ccc_dob", {"dob_delay_steps_x": 1, "dob_delay_steps_y": 2}, {"scenario": "dc_disturbance"}),
+    ("2dof", {**MECHANICS, "dob_delay_steps": 1, "q_order": 3}, {}),
 ]
 
 

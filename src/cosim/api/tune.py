@@ -72,8 +72,11 @@ def summary_text(data: Mapping[str, Any]) -> str:
         lines.append(f"  axis {axis}: {model['structure']}, dead time "
                      f"{'none' if not dead else f'{dead * 1e3:.3g} ms'}")
     if data.get("parameters"):
-        lines.append("  parameters: " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-                                                   for k, v in data["parameters"].items()))
+        import textwrap
+
+        text = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                         for k, v in data["parameters"].items())
+        lines += textwrap.wrap(text, 118, initial_indent="  parameters: ", subsequent_indent="    ")
     for axis, m in (data.get("margins") or {}).items():
         for source in ("model", "measured"):
             f = m.get(source)

@@ -96,11 +96,11 @@ def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowled
     p = best.params
     observer, feedforward = design.PRESETS[preset]
     out = [{"parameter": "bandwidth_rad_s", "value": p["bandwidth_rad_s"],
-            "reason": f"the highest of {len(design.BANDWIDTHS_RAD_S)} bandwidths (10-80 rad/s) whose loops meet the "
-                      f"margins on both axes with this observer, bisected up to them; of the {simulated} designs "
-                      "simulated, the one the proof kept (its worse mean contour error relative to the defaults' "
-                      "smallest). One bandwidth for both axes, each axis's gain from its own identified mass: X and "
-                      "Y get the same nominal servo lag"}]
+            "reason": f"from the highest of {len(design.BANDWIDTHS_RAD_S)} bandwidths (10-80 rad/s) whose loops meet "
+                      "the margins on both axes with each observer, bisected up to them, then moved by the local "
+                      f"search in simulation; of the {simulated} designs simulated, the best on the trajectory that "
+                      "the proof found no worse than the defaults. One bandwidth for both axes, each axis's gain "
+                      "from its own identified mass: X and Y get the same nominal servo lag"}]
     if observer:
         key = "tau_motor_s" if p["dob_sensor"] == "motor" else "tau_s"
         out += [{"parameter": key, "value": p[key],
@@ -123,6 +123,16 @@ def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowled
                     "reason": f"each axis's identified dead time ({dead['x']:g} / {dead['y']:g} ms on x / y) in "
                               "samples, so that both axes lag the reference equally; refined by half and whole "
                               "samples in simulation"})
+    if observer:
+        out.append({"parameter": "dob_delay_steps_x, dob_delay_steps_y",
+                    "value": [p.get("dob_delay_steps_x", 0), p.get("dob_delay_steps_y", 0)],
+                    "reason": "each axis's identified dead time in samples, in the observer's nominal model "
+                              "(Q Pn^-1 y - Q z^-d u): the observer then does not read the command's late arrival "
+                              "as a disturbance"})
+    if "blend_time_s" in p:
+        out.append({"parameter": "blend_time_s", "value": p["blend_time_s"],
+                    "reason": "the time constant of the table scale's blend into the motor-encoder observer, found "
+                              "by the local search in simulation among the designs that meet the margins"})
     out.append({"parameter": "notch / low-pass", "value": None,
                 "reason": "none: the presets have no notch or low-pass filter, so where a resonance limits the "
                           "margins the bandwidth and the observer stay below it"})
