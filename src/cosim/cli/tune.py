@@ -36,7 +36,8 @@ def register_cli(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "tune", help="design a preset for the plant to stated margins and prove it in simulation",
         description="Identifies the plant (unless --identified is given), designs the preset's bandwidth, observer "
-                    "(Q-filter time constant and shape), CCC gain and feedforward advance per axis so that both "
+                    "(Q-filter time constant and shape, the identified dead time in its nominal model), CCC gain and "
+                    "feedforward advance per axis, with a local search in simulation, so that both "
                     "axes meet a gain margin of 6 dB, a phase margin of 40 deg and a modulus margin of 0.5 on the "
                     "identified model and on the measured frequency response, and proves the best design on the "
                     "plant itself (the trajectory and a circular test) against the preset's defaults. Writes "
