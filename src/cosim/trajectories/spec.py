@@ -25,6 +25,7 @@ A dict spec has the same keys plus ``kind`` (or ``file``): ``{"kind": "circle", 
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
 from typing import Any, Callable
 
@@ -88,10 +89,13 @@ def _unit_suffix(unit: str) -> str:
     return {"m": "_m", "m/s": "_m_s", "m/s^2": "_m_s2", "m/s^3": "_m_s3", "s": "_s"}.get(unit, "")
 
 
-def spec_help() -> str:
-    """A text listing every kind and its keys with units, for ``--help`` and error messages."""
-    lines = [__doc__.split("Grammar::")[1].split("A dict spec")[0].rstrip(), "", "Keys:"]
-    for kind, keys in KEYS.items():
+def spec_help(with_keys: bool = True) -> str:
+    """Plain text for error messages: the form of a spec, an example, and (``with_keys``) every kind's keys with
+    units."""
+    lines = ["Write a trajectory as KIND or KIND:KEY=VALUE,KEY=VALUE (SI units), e.g. circle:radius=0.01,feed=0.1, "
+             "or give a .csv file (points x, y in m) or a G-code file" + (". The keys of each kind:" if with_keys
+                                                                           else ".")]
+    for kind, keys in KEYS.items() if with_keys else ():
         items = ", ".join(f"{k}" + (f" [{u}]" if u else "") for k, (u, _, _) in keys.items())
         lines.append(f"  {kind}: {items}")
     return "\n".join(lines)
@@ -172,7 +176,7 @@ def _kind_of(name: str) -> tuple[str, str | None]:
     names = [k for k in KEYS if k not in ("csv", "gcode")]
     raise ConfigError(f"unknown trajectory {name!r}.{_suggest(lowered, names)} Known: "
                       f"{', '.join(names)}, or a file *.csv or *{'/*'.join(GCODE_SUFFIXES)}.\n"
-                      + spec_help())
+                      + spec_help(with_keys=False))
 
 
 def _parse_string(spec: str) -> tuple[str, dict[str, str]]:
@@ -192,6 +196,19 @@ def _parse_string(spec: str) -> tuple[str, dict[str, str]]:
             raise ConfigError(f"trajectory spec {spec!r}: {item!r} is not KEY=VALUE")
         params[key.strip().lower()] = value.strip()
     return name, params
+
+
+def _in_user_keys(message: str, kind: str, params: dict[str, Any]) -> str:
+    """A builder's message with its argument names (``feed_m_s``) replaced by the keys as the spec wrote them
+    (``feed``)."""
+    table = KEYS[kind]
+    by_alias = {k + _unit_suffix(u): k for k, (u, _, _) in table.items()}
+    for key in params:
+        name = key if key in table else by_alias.get(key)
+        if name is not None:
+            argument = name + _unit_suffix(table[name][0])
+            message = re.sub(rf"\b{re.escape(argument)}\b", key, message)
+    return message.replace("trajectory: ", f"trajectory {kind}: ", 1)
 
 
 def _convert(kind: str, params: dict[str, Any], spec: Any) -> dict[str, Any]:
@@ -295,6 +312,9 @@ def from_spec(spec: str | dict) -> Trajectory:
         raise ConfigError(f"a trajectory spec is a string or a dict, not {type(spec).__name__}")
     kind, file = _kind_of(name)
     converted = _convert(kind, params, spec)
-    traj = _build(kind, file, converted)
+    try:
+        traj = _build(kind, file, converted)
+    except ConfigError as exc:
+        raise ConfigError(_in_user_keys(str(exc), kind, params)) from None
     traj.spec = spec if isinstance(spec, str) else dict(spec)
     return traj
