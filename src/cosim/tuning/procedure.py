@@ -96,11 +96,11 @@ def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowled
     p = best.params
     observer, feedforward = design.PRESETS[preset]
     out = [{"parameter": "bandwidth_rad_s", "value": p["bandwidth_rad_s"],
-            "reason": f"the highest of {len(design.BANDWIDTHS_RAD_S)} bandwidths (10-80 rad/s) whose loops meet the "
-                      f"margins on both axes with this observer, bisected up to them; of the {simulated} designs "
-                      "simulated, the one the proof kept (its worse mean contour error relative to the defaults' "
-                      "smallest). One bandwidth for both axes, each axis's gain from its own identified mass: X and "
-                      "Y get the same nominal servo lag"}]
+            "reason": f"from the highest of {len(design.BANDWIDTHS_RAD_S)} bandwidths (10-80 rad/s) whose loops meet "
+                      "the margins on both axes with each observer, bisected up to them, then moved by the local "
+                      f"search in simulation; of the {simulated} designs simulated, the best on the trajectory that "
+                      "the proof found no worse than the defaults. One bandwidth for both axes, each axis's gain "
+                      "from its own identified mass: X and Y get the same nominal servo lag"}]
     if observer:
         key = "tau_motor_s" if p["dob_sensor"] == "motor" else "tau_s"
         out += [{"parameter": key, "value": p[key],
@@ -123,6 +123,16 @@ def _choices(preset: str, best: design.Candidate, knowledge: design.PlantKnowled
                     "reason": f"each axis's identified dead time ({dead['x']:g} / {dead['y']:g} ms on x / y) in "
                               "samples, so that both axes lag the reference equally; refined by half and whole "
                               "samples in simulation"})
+    if observer:
+        out.append({"parameter": "dob_delay_steps_x, dob_delay_steps_y",
+                    "value": [p.get("dob_delay_steps_x", 0), p.get("dob_delay_steps_y", 0)],
+                    "reason": "each axis's identified dead time in samples, in the observer's nominal model "
+                              "(Q Pn^-1 y - Q z^-d u): the observer then does not read the command's late arrival "
+                              "as a disturbance"})
+    if "blend_time_s" in p:
+        out.append({"parameter": "blend_time_s", "value": p["blend_time_s"],
+                    "reason": "the time constant of the table scale's blend into the motor-encoder observer, found "
+                              "by the local search in simulation among the designs that meet the margins"})
     out.append({"parameter": "notch / low-pass", "value": None,
                 "reason": "none: the presets have no notch or low-pass filter, so where a resonance limits the "
                           "margins the bandwidth and the observer stay below it"})
@@ -223,9 +233,13 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
              f"{default.get('contour_error_mean_um')}); circular tests of the defaults and {len(finalists)} designs")
     circle_default = proof.circular_test_figures(run_base, preset, {}, work / "proof" / "default" if write else None)
     circles = [proof.circular_test_figures(run_base, preset, c.params, None) for c in finalists]
-    best, circle_tuned = min(zip(finalists, circles),
-                             key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
-                                                                        circle_default))
+    best, circle_tuned = _proved_best(finalists, circles, default, circle_default, noise_um)
+    if proof.worse_than_default(best.simulated, circle_tuned, default, circle_default, noise_um) is not None:
+        progress("the best is worse than the defaults in simulation: a local search on both (trajectory and "
+                 "circular test)")
+        best, circle_tuned, proved = _search_on_the_proof(run_base, preset, best, circle_tuned, knowledge, default,
+                                                          circle_default, simulated)
+        candidates += proved
     if write:  # its polar plots
         circle_tuned = proof.circular_test_figures(run_base, preset, best.params, work / "proof" / "tuned")
     data.update(parameters=best.params, margins=best.margins, choices=_choices(preset, best, knowledge, simulated[0]),
@@ -247,6 +261,45 @@ def _design_and_prove(base: RunConfig, preset: str, identified: Path, work: Path
     data.update(written=True, reason="meets the margins on the model and the measured response, and beats the "
                                      "defaults in simulation")
     return TuneReport(preset, dict(best.params), data, text, None, None, knowledge)
+
+
+def _proved_best(finalists: list[design.Candidate], circles: list[dict[str, Any]], default: dict[str, Any],
+                 circle_default: dict[str, Any], noise_um: float) -> tuple[design.Candidate, dict[str, Any]]:
+    """Of the finalists not worse than the defaults (trajectory and circular test), the best on the trajectory;
+    if every one is worse, the least worse relative to the defaults."""
+    pairs = list(zip(finalists, circles))
+    proved = [(c, circle) for c, circle in pairs
+              if proof.worse_than_default(c.simulated, circle, default, circle_default, noise_um) is None]
+    if proved:
+        return min(proved, key=lambda pair: pair[0].score)
+    return min(pairs, key=lambda pair: proof.relative_to_default(pair[0].simulated, pair[1], default,
+                                                                  circle_default))
+
+
+#: Most designs the local search on the proof runs (each: the trajectory and a circular test).
+PROOF_SEARCH_BUDGET = 12
+
+
+def _search_on_the_proof(run_base: RunConfig, preset: str, start: design.Candidate, start_circle: dict[str, Any],
+                         knowledge: design.PlantKnowledge, default: dict[str, Any], circle_default: dict[str, Any],
+                         simulated: list[int]) -> tuple[design.Candidate, dict[str, Any], list[design.Candidate]]:
+    """A local search (:func:`cosim.tuning.design.local_search`) from ``start`` whose objective is the proof's: the
+    worse of the trajectory's and the circular test's mean contour error relative to the defaults'.
+
+    Returns the best design, its circular test and every design tried."""
+    circles = {id(start): start_circle}
+
+    def run_trajectory(params):
+        simulated[0] += 1
+        return proof.run_figures(run_base, preset, params)
+
+    def objective(c: design.Candidate) -> float:
+        if id(c) not in circles:
+            circles[id(c)] = proof.circular_test_figures(run_base, preset, c.params, None)
+        return proof.relative_to_default(c.simulated, circles[id(c)], default, circle_default)
+
+    best, tried = design.local_search(preset, start, knowledge, run_trajectory, PROOF_SEARCH_BUDGET, objective)
+    return best, circles[id(best)], tried
 
 
 def _slack_of(candidate: design.Candidate) -> float:
