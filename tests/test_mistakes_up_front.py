@@ -25,7 +25,7 @@ def error_of(capsys) -> str:
 # -- sweep: the base run and every swept name and value checked once ------------------------------------------
 @pytest.mark.parametrize("options, code, words", [
     (["--controller", "cc_dob", "--grid", "J_scale=1,2"], 2, ["unknown controller 'cc_dob'", "'ccc_dob'"]),
-    (["--grid", "plant.J_xx=1e-4,2e-4"], 4, ["no parameter named 'J_xx'", "'J_x'"]),
+    (["--grid", "plant.J_xx=1e-4,2e-4"], 2, ["no parameter named 'J_xx'", "'J_x'"]),
     (["--grid", "controller.tau=0.01,0.02"], 2, ["no parameter named 'tau'", "'tau_s'"]),
     (["--grid", "scenario=nominal,dc_disturbanc"], 2, ["scenario='dc_disturbanc'", "'dc_disturbance'"]),
     (["--grid", "controller.tau_s=0.01,-1"], 2, ["controller.tau_s=-1", "tau_s must be > 0"]),

@@ -209,7 +209,7 @@ def check_points(base: "RunConfig", points: list[dict[str, Any]], plant_model: "
     CosimError
         Of the first probe that fails, its message naming the swept value (``--grid NAME=VALUE: ...``).
     """
-    from cosim.errors import CosimError
+    from cosim.errors import ConfigError, CosimError, VariableError
     from cosim.master.runner import PlantCache, check_options, run
 
     check_options(base)
@@ -234,6 +234,8 @@ def check_points(base: "RunConfig", points: list[dict[str, Any]], plant_model: "
             except CosimError as exc:
                 where = (f"the point with {changed[0]}={probe[changed[0]]!r}" if changed else
                          f"its first point ({', '.join(f'{name}={value!r}' for name, value in first.items())})")
-                raise type(exc)(f"the sweep was not started: {where} cannot run: {exc}") from exc
+                # a name the sweep's options spell that the plant lacks is a mistake in the options: exit 2
+                kind = ConfigError if isinstance(exc, VariableError) else type(exc)
+                raise kind(f"the sweep was not started: {where} cannot run: {exc}") from exc
     finally:
         cache.close()
