@@ -165,11 +165,65 @@ class _ModelExchange:
     def native_functions(self) -> dict[str, int]:
         raise FmuFailure(f"{self.where}: the compiled loop steps Co-Simulation FMUs only")
 
+    # -- the calls of the integrator (FMI names from _CALLS) --------------------------------------------------
+    #: The FMI function of each integrator call, and the true of the version for
+    #: ``noSetFMUStatePriorToCurrentPoint`` (the integrator never goes back before a completed step).
+    _CALLS: dict[str, str] = {}
+    _NO_SET_STATE_PRIOR: Any = True
+
+    def _call(self, name: str, *args) -> None:
+        function = self._CALLS[name]
+        code = self.f[function](self.component, *args)
+        if code:
+            self.status(code, function, self.t_s)
+
+    def set_time(self, t_s: float) -> None:
+        self._call("set_time", t_s)
+
+    def set_states(self, x, n: int) -> None:
+        self._call("set_states", x, n)
+
+    def get_states(self, x, n: int) -> None:
+        self._call("get_states", x, n)
+
+    def get_derivatives(self, dx, n: int) -> None:
+        self._call("get_derivatives", dx, n)
+
+    def get_event_indicators(self, z, n: int) -> None:
+        self._call("get_event_indicators", z, n)
+
+    def get_nominals(self, x, n: int) -> None:
+        self._call("get_nominals", x, n)
+
+    def completed_integrator_step(self, time_s: float) -> bool:
+        enter, terminate = self._completed
+        self._call("completed_integrator_step", self._NO_SET_STATE_PRIOR, ctypes.byref(enter),
+                   ctypes.byref(terminate))
+        if terminate.value:
+            self.note_failure(2)
+            raise FmuTerminated(f"{self.where} asked to end the simulation at t = {time_s:.9g} s "
+                                f"({self._CALLS['completed_integrator_step']}: terminateSimulation); the results so "
+                                "far are kept." + self.messages.text(), self.t_s)
+        return bool(enter.value)
+
+    def enter_event_mode(self) -> None:
+        self._call("enter_event_mode")
+
+    def enter_continuous_time_mode(self) -> None:
+        self._call("enter_continuous_time_mode")
+
 
 class Fmi2ModelExchange(_ModelExchange, Fmi2Instance):
     """One FMI 2.0 Model Exchange instance, stepped by :class:`Integrator`."""
 
     signatures = {name: sig for name, sig in Fmi2Instance.signatures.items() if name != "fmi2DoStep"}
+    _CALLS = {"set_time": "fmi2SetTime", "set_states": "fmi2SetContinuousStates",
+              "get_states": "fmi2GetContinuousStates", "get_derivatives": "fmi2GetDerivatives",
+              "get_event_indicators": "fmi2GetEventIndicators", "get_nominals": "fmi2GetNominalsOfContinuousStates",
+              "completed_integrator_step": "fmi2CompletedIntegratorStep", "enter_event_mode": "fmi2EnterEventMode",
+              "enter_continuous_time_mode": "fmi2EnterContinuousTimeMode",
+              "update_discrete_states": "fmi2NewDiscreteStates"}
+    _NO_SET_STATE_PRIOR = 1  # fmi2True
     signatures.update({
         "fmi2EnterEventMode": (INT, [P]),
         "fmi2NewDiscreteStates": (INT, [P, P]),
@@ -221,49 +275,9 @@ class Fmi2ModelExchange(_ModelExchange, Fmi2Instance):
         super().initialise(start_time_s)
         self.start_integration(start_time_s)
 
-    # -- the calls of the integrator ---------------------------------------------------------------
-    def _call(self, name: str, *args) -> None:
-        code = self.f[name](self.component, *args)
-        if code:
-            self.status(code, name, self.t_s)
-
-    def set_time(self, t_s: float) -> None:
-        self._call("fmi2SetTime", t_s)
-
-    def set_states(self, x, n: int) -> None:
-        self._call("fmi2SetContinuousStates", x, n)
-
-    def get_states(self, x, n: int) -> None:
-        self._call("fmi2GetContinuousStates", x, n)
-
-    def get_derivatives(self, dx, n: int) -> None:
-        self._call("fmi2GetDerivatives", dx, n)
-
-    def get_event_indicators(self, z, n: int) -> None:
-        self._call("fmi2GetEventIndicators", z, n)
-
-    def get_nominals(self, x, n: int) -> None:
-        self._call("fmi2GetNominalsOfContinuousStates", x, n)
-
-    def completed_integrator_step(self, time_s: float) -> bool:
-        enter, terminate = self._completed
-        self._call("fmi2CompletedIntegratorStep", 1, ctypes.byref(enter), ctypes.byref(terminate))
-        if terminate.value:
-            self.note_failure(2)
-            raise FmuTerminated(f"{self.where} asked to end the simulation at t = {time_s:.9g} s "
-                                "(fmi2CompletedIntegratorStep: terminateSimulation); the results so far are kept."
-                                + self.messages.text(), self.t_s)
-        return bool(enter.value)
-
-    def enter_event_mode(self) -> None:
-        self._call("fmi2EnterEventMode")
-
-    def enter_continuous_time_mode(self) -> None:
-        self._call("fmi2EnterContinuousTimeMode")
-
     def update_discrete_states(self) -> tuple[bool, bool, bool, bool, bool, float]:
         info = self._event_info
-        self._call("fmi2NewDiscreteStates", ctypes.byref(info))
+        self._call("update_discrete_states", ctypes.byref(info))
         return (bool(info.newDiscreteStatesNeeded), bool(info.terminateSimulation),
                 bool(info.nominalsOfContinuousStatesChanged), bool(info.valuesOfContinuousStatesChanged),
                 bool(info.nextEventTimeDefined), float(info.nextEventTime))
@@ -274,6 +288,12 @@ class Fmi3ModelExchange(_ModelExchange, Fmi3Instance):
 
     signatures = {name: sig for name, sig in Fmi3Instance.signatures.items()
                   if name not in ("fmi3DoStep", "fmi3InstantiateCoSimulation")}
+    _CALLS = {"set_time": "fmi3SetTime", "set_states": "fmi3SetContinuousStates",
+              "get_states": "fmi3GetContinuousStates", "get_derivatives": "fmi3GetContinuousStateDerivatives",
+              "get_event_indicators": "fmi3GetEventIndicators", "get_nominals": "fmi3GetNominalsOfContinuousStates",
+              "completed_integrator_step": "fmi3CompletedIntegratorStep", "enter_event_mode": "fmi3EnterEventMode",
+              "enter_continuous_time_mode": "fmi3EnterContinuousTimeMode",
+              "update_discrete_states": "fmi3UpdateDiscreteStates"}
     signatures.update({
         "fmi3InstantiateModelExchange": (P, [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, BOOL, BOOL, P, P]),
         "fmi3EnterEventMode": (INT, [P]),
@@ -318,46 +338,7 @@ class Fmi3ModelExchange(_ModelExchange, Fmi3Instance):
         self.t_s = float(start_time_s)
         self.start_integration(start_time_s)
 
-    def _call(self, name: str, *args) -> None:
-        code = self.f[name](self.component, *args)
-        if code:
-            self.status(code, name, self.t_s)
-
-    def set_time(self, t_s: float) -> None:
-        self._call("fmi3SetTime", t_s)
-
-    def set_states(self, x, n: int) -> None:
-        self._call("fmi3SetContinuousStates", x, n)
-
-    def get_states(self, x, n: int) -> None:
-        self._call("fmi3GetContinuousStates", x, n)
-
-    def get_derivatives(self, dx, n: int) -> None:
-        self._call("fmi3GetContinuousStateDerivatives", dx, n)
-
-    def get_event_indicators(self, z, n: int) -> None:
-        self._call("fmi3GetEventIndicators", z, n)
-
-    def get_nominals(self, x, n: int) -> None:
-        self._call("fmi3GetNominalsOfContinuousStates", x, n)
-
-    def completed_integrator_step(self, time_s: float) -> bool:
-        enter, terminate = self._completed
-        self._call("fmi3CompletedIntegratorStep", True, ctypes.byref(enter), ctypes.byref(terminate))
-        if terminate.value:
-            self.note_failure(2)
-            raise FmuTerminated(f"{self.where} asked to end the simulation at t = {time_s:.9g} s "
-                                "(fmi3CompletedIntegratorStep: terminateSimulation); the results so far are kept."
-                                + self.messages.text(), self.t_s)
-        return bool(enter.value)
-
-    def enter_event_mode(self) -> None:
-        self._call("fmi3EnterEventMode")
-
-    def enter_continuous_time_mode(self) -> None:
-        self._call("fmi3EnterContinuousTimeMode")
-
     def update_discrete_states(self) -> tuple[bool, bool, bool, bool, bool, float]:
         flags = self._update
-        self._call("fmi3UpdateDiscreteStates", *(ctypes.byref(x) for x in flags))
+        self._call("update_discrete_states", *(ctypes.byref(x) for x in flags))
         return tuple(bool(x.value) for x in flags[:5]) + (float(flags[5].value),)
