@@ -99,11 +99,7 @@ class Result:
         ImportError
             pandas is not installed.
         """
-        try:
-            import pandas
-        except ImportError as exc:
-            raise ImportError("Result.to_pandas needs pandas (python -m pip install pandas); "
-                              "Result.timeseries has the same columns as numpy arrays") from exc
+        pandas = require_pandas("Result.to_pandas", "Result.timeseries has the same columns as numpy arrays")
         return pandas.DataFrame(dict(self.timeseries)).set_index("time")
 
     def plot(self, title: str | None = None) -> dict[str, Any]:
@@ -272,3 +268,12 @@ def result_of(report: RunReport) -> Result:
 
     return Result(jsonable(report.summary), out=report.out, kept_previous=report.kept_previous,
                   timeseries=report.timeseries)
+
+
+def require_pandas(what: str, instead: str) -> Any:
+    """The pandas module, or an ImportError naming ``what`` needs it and what to use ``instead``."""
+    try:
+        import pandas
+    except ImportError as exc:
+        raise ImportError(f"{what} needs pandas (python -m pip install pandas); {instead}") from exc
+    return pandas

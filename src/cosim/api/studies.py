@@ -232,12 +232,10 @@ class SweepResult:
         ImportError
             pandas is not installed.
         """
-        try:
-            import pandas
-        except ImportError as exc:
-            raise ImportError("SweepResult.to_pandas needs pandas (python -m pip install pandas); "
-                              "SweepResult.columns has the same table as numpy arrays") from exc
-        return pandas.DataFrame(self.rows)
+        from cosim.api.simulate import require_pandas
+
+        return require_pandas("SweepResult.to_pandas", "SweepResult.columns has the same table as numpy arrays"
+                              ).DataFrame(self.rows)
 
     def __len__(self) -> int:
         return len(self.rows)
