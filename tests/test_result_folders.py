@@ -247,3 +247,16 @@ def test_the_ci_script_then_the_readme_main_command_in_one_folder(tmp_path, monk
         assert main(["run", "--fmu", "fmus/xytable.fmu", "--no-plot"]) == 0
     assert (tmp_path / "results" / "check-junit.xml").is_file()
     assert json.loads((tmp_path / "results" / "run" / "summary.json").read_text())["status"] == "completed"
+
+
+def test_a_check_folder_written_before_the_marker_is_a_check_result(tmp_path, capsys):
+    """results/check of an earlier version: case folders with their summaries and no markers."""
+    out = tmp_path / "check"
+    for case in ("circle_a", "circle_b"):
+        (out / case).mkdir(parents=True)
+        (out / case / "summary.json").write_text("{}")
+        (out / case / "timeseries.csv").write_text('"time"\n0\n')
+    assert main(["run", *QUICK_RUN, "--out", str(out)]) == 12
+    assert "holds the result of `cosim check`" in capsys.readouterr().err
+    assert main(["check", str(REPO / "ci" / "circle_nominal_p.toml"), "--out", str(out)]) == 0
+    assert read_marker(out)["command"] == "check" and not (out / "circle_a").exists()

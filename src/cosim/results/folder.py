@@ -53,8 +53,16 @@ def read_marker(folder: Path) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
-def _legacy_command(names: set[str]) -> str:
+def _legacy_result_dir(path: Path) -> bool:
+    """A folder of one run or circular test written before the marker existed (a case of ``cosim check``)."""
+    return path.is_dir() and read_marker(path) is None and any(
+        (path / name).is_file() for name in ("summary.json", "circular_test.json"))
+
+
+def _legacy_command(names: set[str], folder: Path | None = None) -> str:
     """The command that wrote a result folder without a marker, from its files."""
+    if folder is not None and names and all(_legacy_result_dir(folder / n) for n in names):
+        return "check"  # nothing but case folders
     if "identified.toml" in names or "identified.json" in names:
         return "identify"
     if "table1.csv" in names or "table1.md" in names:
@@ -186,8 +194,8 @@ class ResultFolder:
             if nested:
                 shown = ", ".join(f"{n}/" for n in nested[:5]) + (", ..." if len(nested) > 5 else "")
                 raise OutputError(self._refusal(f"holds other cosim results ({shown})"))
-            foreign = sorted(n for n in names if not _RESULT_NAMES.match(n))
-            owner = _legacy_command(names)
+            foreign = sorted(n for n in names if not _RESULT_NAMES.match(n) and not _legacy_result_dir(self.out / n))
+            owner = _legacy_command(names, self.out)
             if not foreign and owner != self.command:
                 raise OutputError(self._refusal(f"holds the result of `cosim {owner}`"))
         if foreign:
