@@ -11,6 +11,7 @@ goes on with the next call.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 from typing import Any, Sequence
 
 import numpy as np
@@ -20,7 +21,7 @@ from cosim import native
 _c_long, _c_double, _ptr = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
 
 #: fast_loop.c's NATIVE_ABI: the structure layouts below.
-NATIVE_ABI = 3
+NATIVE_ABI = 4
 MAX_VALUES = 16
 _KINDS = {"p": 1, "ccc": 2, "ccc_dob": 3, "2dof": 4}
 _OBSERVER_KINDS = ("ccc_dob", "2dof")
@@ -66,7 +67,75 @@ class _Loop(ctypes.Structure):
                 ("ref", _ptr * 8), ("t0", _c_double), ("h", _c_double), ("n0", _c_long), ("last_n", _c_long),
                 ("period", _c_long), ("n_values", _c_long), ("held", _c_double * MAX_VALUES),
                 ("controller", ctypes.POINTER(_Controller)), ("row", _c_long), ("phase", _c_long),
-                ("progress", _ptr)]
+                ("progress", _ptr), ("mapped", _ptr), ("unit", _c_long), ("call", _c_long), ("resume", _c_long)]
+
+
+class _Unit(ctypes.Structure):
+    _fields_ = [("component", _ptr), ("get_real", _ptr), ("set_real", _ptr), ("do_step", _ptr),
+                ("vr_in", _ptr), ("vr_out", _ptr), ("n_in", _c_long), ("n_out", _c_long),
+                ("local", _ptr), ("pending", _ptr), ("is_source", _c_long), ("fresh", _c_long),
+                ("first_group", _c_long), ("n_groups", _c_long)]
+
+
+class _Route(ctypes.Structure):
+    _fields_ = [("column", _c_long), ("unit", _c_long), ("slot", _c_long), ("kind", _c_long),
+                ("gain", _c_double), ("offset", _c_double)]
+
+
+class _Group(ctypes.Structure):
+    _fields_ = [("slot", _c_long), ("first_term", _c_long), ("n_terms", _c_long)]
+
+
+class _Term(ctypes.Structure):
+    _fields_ = [("unit", _c_long), ("slot", _c_long), ("gain", _c_double), ("offset", _c_double)]
+
+
+class _Mapped(ctypes.Structure):
+    _fields_ = [("n_units", _c_long), ("units", _ptr), ("n_inputs", _c_long), ("n_outputs", _c_long),
+                ("inputs", _ptr), ("outputs", _ptr), ("groups", _ptr), ("terms", _ptr)]
+
+
+#: cosim_route kinds, by the name of MappedPlant's list of them.
+ROUTE_KINDS = {"assign": 0, "add": 1, "pending_assign": 2, "pending_add": 3}
+#: The phase of each call of mapped_do_step (call index modulo 3).
+_MAPPED_STEP_PHASES = ("inputs", "step", "outputs")
+
+
+@dataclasses.dataclass
+class UnitsPlan:
+    """A plant file's instances as the compiled loop steps them (what :class:`cosim.plants.mapped.MappedPlant`
+    computes every step, as lists of numbers).
+
+    Attributes
+    ----------
+    slaves : list of FmuSlave
+        The started, bound instances in stepping order.
+    locals : list of ndarray
+        Each instance's one-row block (inputs, then outputs, in the FMU's units) it is bound to.
+    pending : list of list of float
+        Per instance, the signals' part of its connected inputs (initial values).
+    is_source, fresh : list of bool
+        Per instance: later ones read its outputs; its outputs were read after its last step.
+    inputs : list of (str, int, int, int, float, float)
+        ``(kind, block column, instance, slot, gain, offset)`` in the order they are applied.
+    outputs : list of (int, int, int, float, float)
+        ``(block column, instance, slot, gain, offset)``.
+    couplings : list of list of (int, list of (int, int, float, float))
+        Per instance: ``(slot, [(source instance, source slot, gain, offset), ...])``.
+    """
+
+    slaves: list
+    locals: list
+    pending: list
+    is_source: list
+    fresh: list
+    inputs: list
+    outputs: list
+    couplings: list
+
+
+def _array(kind, rows):
+    return (kind * max(len(rows), 1))(*[kind(*row) for row in rows])
 
 
 class ControllerRefused(Exception):
@@ -99,26 +168,30 @@ class CompiledLoop:
     #: Whether Ctrl-C may interrupt :meth:`run` at once (it cannot interrupt native code in process).
     interruptible = False
 
-    def __init__(self, slave, block: np.ndarray, layout, controller_form, progress: np.ndarray | None = None
-                 ) -> None:
+    def __init__(self, slave, block: np.ndarray, layout, controller_form, progress: np.ndarray | None = None,
+                 plan: UnitsPlan | None = None) -> None:
         self._lib = native.library()
-        self._slave = slave
         self._form = controller_form
         self._keep: list[Any] = [block]
-        handles = slave.native_handles()
         L = self._loop = _Loop()
-        L.component, L.get_real, L.set_real, L.do_step = (handles["component"], handles["get_real"],
-                                                          handles["set_real"], handles["do_step"])
-        L.vr_in, L.vr_out = ctypes.addressof(handles["vr_in"]), ctypes.addressof(handles["vr_out"])
-        self._keep += [handles["vr_in"], handles["vr_out"]]
-        L.n_in, L.n_out = handles["n_in"], handles["n_out"]
+        if plan is None:
+            self._slaves = [slave]
+            handles = slave.native_handles()
+            L.component, L.get_real, L.set_real, L.do_step = (handles["component"], handles["get_real"],
+                                                              handles["set_real"], handles["do_step"])
+            L.vr_in, L.vr_out = ctypes.addressof(handles["vr_in"]), ctypes.addressof(handles["vr_out"])
+            self._keep += [handles["vr_in"], handles["vr_out"]]
+            L.n_in, L.n_out = handles["n_in"], handles["n_out"]
+        else:
+            self._slaves = list(plan.slaves)
+            self._mapped = self._build_mapped(plan)
+            L.mapped = ctypes.addressof(self._mapped)
         L.block, L.columns = block.ctypes.data, block.shape[1]
         L.input_column, L.output_column, L.command_column = (layout.input_column, layout.output_column,
                                                              layout.command_column)
         L.jx, L.jy, L.jtx, L.jty = layout.x_column, layout.y_column, layout.theta_x_column, layout.theta_y_column
         L.t0, L.h, L.last_n, L.period = layout.start_time_s, layout.step_s, layout.last_step, \
             layout.controller_period_steps
-        self._block = block
         if controller_form is not None:
             if controller_form.n_values > MAX_VALUES:
                 raise ValueError("too many controller values for the compiled loop")
@@ -132,6 +205,36 @@ class CompiledLoop:
             L.progress = progress.ctypes.data
         self._pointer = ctypes.addressof(L)
         self.row = -1
+
+    def _build_mapped(self, plan: UnitsPlan) -> _Mapped:
+        units = (_Unit * len(plan.slaves))()
+        groups, terms = [], []
+        for k, (slave, local) in enumerate(zip(plan.slaves, plan.locals)):
+            handles = slave.native_handles()
+            u = units[k]
+            u.component, u.get_real, u.set_real, u.do_step = (handles["component"], handles["get_real"],
+                                                              handles["set_real"], handles["do_step"])
+            u.vr_in, u.vr_out = ctypes.addressof(handles["vr_in"]), ctypes.addressof(handles["vr_out"])
+            u.n_in, u.n_out = handles["n_in"], handles["n_out"]
+            if local.dtype != np.float64 or not local.flags.c_contiguous or local.size != u.n_in + u.n_out:
+                raise ValueError("each instance's row must be C-contiguous float64, its inputs then its outputs")
+            pending = np.array(plan.pending[k] or [0.0], dtype=np.float64)
+            self._keep += [handles["vr_in"], handles["vr_out"], local, pending]
+            u.local, u.pending = local.ctypes.data, pending.ctypes.data
+            u.is_source, u.fresh = int(plan.is_source[k]), int(plan.fresh[k])
+            u.first_group, u.n_groups = len(groups), len(plan.couplings[k])
+            for slot, group in plan.couplings[k]:
+                groups.append((slot, len(terms), len(group)))
+                terms += group
+        inputs = [(column, unit, slot, ROUTE_KINDS[kind], gain, offset)
+                  for kind, column, unit, slot, gain, offset in plan.inputs]
+        outputs = [(column, unit, slot, 0, gain, offset) for column, unit, slot, gain, offset in plan.outputs]
+        arrays = [units, _array(_Route, inputs), _array(_Route, outputs), _array(_Group, groups), _array(_Term, terms)]
+        self._keep += arrays
+        m = _Mapped()
+        m.n_units, m.n_inputs, m.n_outputs = len(plan.slaves), len(inputs), len(outputs)
+        m.units, m.inputs, m.outputs, m.groups, m.terms = (ctypes.addressof(a) for a in arrays)
+        return m
 
     def _build_controller(self, form) -> _Controller:
         c = _Controller()
@@ -205,7 +308,7 @@ class CompiledLoop:
     def _run(self, n0: int, rows: int) -> None:
         L = self._loop
         row, phase = 0, 0
-        loop_rows, pointer, slave = self._lib.cosim_loop_rows, self._pointer, self._slave
+        loop_rows, pointer = self._lib.cosim_loop_rows, self._pointer
         while True:
             status = loop_rows(pointer, row, rows, phase)
             self.row = L.row
@@ -217,8 +320,11 @@ class CompiledLoop:
                 if self._form.controller is None:  # a copy without the Python preset (another process)
                     raise ControllerRefused()
                 raise self._form.refusal()
-            slave.native_status(status, PHASES[phase], t_s, L.h)  # raises, or logs a warning: go on
-            phase += 1
-            if phase == len(PHASES):
-                row, phase = row + 1, 0
-        slave.native_stepped(min(n0 + rows, L.last_n) * L.h + L.t0)
+            slave, call = self._slaves[L.unit], PHASES[phase]
+            if L.mapped and phase == 3:
+                call = _MAPPED_STEP_PHASES[L.call % 3]
+            slave.native_status(status, call, t_s, L.h)  # raises, or logs a warning: go on with the next call
+            L.resume = L.call + 1
+        t_s = min(n0 + rows, L.last_n) * L.h + L.t0
+        for slave in self._slaves:
+            slave.native_stepped(t_s)

@@ -211,11 +211,16 @@ class FmuSlave(Plant):
         the native library, or when outputs other than Real ones are read (the loop reads one Real block)."""
         from cosim.fmi import fastloop
 
-        instance = self._instance
-        if instance is None or instance.component is None or not self.reads_real_outputs_only \
-                or not instance.supports_compiled_loop or not fastloop.available():
+        if not self.steps_natively or not fastloop.available():
             return None
         return fastloop.CompiledLoop(self, self._block, layout, controller_form)
+
+    @property
+    def steps_natively(self) -> bool:
+        """Whether native code can step this started instance: Co-Simulation, every output a Real one."""
+        instance = self._instance
+        return (instance is not None and instance.component is not None and self.reads_real_outputs_only
+                and instance.supports_compiled_loop)
 
     def native_handles(self) -> dict[str, Any]:
         """The instance and the addresses of its hot-path functions (FMI 2.0-shaped), for native code."""

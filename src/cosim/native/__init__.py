@@ -8,15 +8,20 @@ cosim runs its Python code instead, with the same results. See ``docs/fast-path.
 
 from __future__ import annotations
 
+import ast
 import ctypes
+import functools
 import hashlib
+import inspect
 import logging
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import textwrap
 from pathlib import Path
+from typing import Callable, Sequence
 
 log = logging.getLogger("cosim.native")
 
@@ -99,3 +104,49 @@ def _load(path: Path) -> ctypes.CDLL:
     lib.cosim_format_csv.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long]
     lib.cosim_native_abi.restype = ctypes.c_long
     return lib
+
+
+def _code_without_docstrings(function: Callable) -> str:
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, annotate_fields=False)
+
+
+def code_fingerprint(functions: Sequence[Callable]) -> str:
+    """A hash of the syntax of ``functions`` (comments and docstrings left out): what a C transcription of
+    them was written against."""
+    text = "\n".join(_code_without_docstrings(f) for f in functions)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=None)
+def transcription_current(label: str, functions: tuple[Callable, ...], expected: str) -> bool:
+    """Whether ``functions`` still have the fingerprint ``expected`` that their C transcription ``label`` was
+    written against; ``False`` (run the Python code) when they changed or their source cannot be read.
+
+    A positive answer is remembered in :func:`cache_dir` under a hash of the functions' source files.
+    """
+    try:
+        files = sorted({inspect.getsourcefile(f) for f in functions})
+        key = hashlib.sha256(b"".join(open(name, "rb").read() for name in files) + label.encode()
+                             + expected.encode()).hexdigest()[:20]
+        marker = cache_dir() / f"transcribed-{key}"
+        if marker.is_file():
+            return True
+        current = code_fingerprint(functions) == expected
+        if current:
+            try:
+                marker.parent.mkdir(parents=True, exist_ok=True)
+                marker.touch()
+            except OSError:
+                pass
+    except (OSError, TypeError):  # no source to read (a frozen install): trust nothing
+        current = False
+    if not current:
+        log.debug("the Python code of %s differs from its compiled transcription; it runs in Python", label)
+    return current

@@ -61,6 +61,52 @@ typedef int (*cosim_do_step)(void *, double, double, int);
 
 #define COSIM_MAX_OUTPUTS 16
 
+/* A plant file's FMU instances behind the controller's signals (cosim.plants.mapped.MappedPlant), stepped one
+ * after the other in the plant's order (Gauss-Seidel). */
+typedef struct {
+    void *component;
+    cosim_get_real get_real;
+    cosim_set_real set_real;
+    cosim_do_step do_step;
+    const unsigned int *vr_in;
+    const unsigned int *vr_out;
+    long n_in, n_out;
+    double *local;                 /* the instance's own row: n_in inputs, then n_out outputs (FMU units) */
+    double *pending;               /* n_in: the signals' part of inputs that connections also feed */
+    long is_source;                /* later instances read its outputs: read them right after its step */
+    long fresh;                    /* its outputs were read after its last step */
+    long first_group, n_groups;    /* its connected inputs in cosim_mapped.groups */
+} cosim_unit;
+
+/* A signal between the record block and an instance: local[slot] = gain * block[column] + offset (inputs, by
+ * kind) or block[column] = gain * local[slot] + offset (outputs). */
+enum { COSIM_ROUTE_ASSIGN = 0, COSIM_ROUTE_ADD = 1, COSIM_ROUTE_PENDING_ASSIGN = 2, COSIM_ROUTE_PENDING_ADD = 3 };
+typedef struct {
+    long column, unit, slot, kind;
+    double gain, offset;
+} cosim_route;
+
+/* One connected input of an instance: pending[slot] + the sum of its terms. */
+typedef struct {
+    long slot, first_term, n_terms;
+} cosim_group;
+
+/* One connection into a group: gain * (the source instance's local[slot]) + offset. */
+typedef struct {
+    long unit, slot;
+    double gain, offset;
+} cosim_term;
+
+typedef struct {
+    long n_units;
+    cosim_unit *units;             /* in stepping order */
+    long n_inputs, n_outputs;
+    const cosim_route *inputs;     /* in the order MappedPlant.write_inputs applies them */
+    const cosim_route *outputs;
+    const cosim_group *groups;
+    const cosim_term *terms;
+} cosim_mapped;
+
 typedef struct {
     void *component;
     cosim_get_real get_real;
@@ -81,6 +127,9 @@ typedef struct {
     long row, phase;               /* where the last call stopped */
     volatile long *progress;       /* NULL, or (row, phase) written before every FMU call, for a watcher in
                                       another process that must know where a crash or a hang happened */
+    cosim_mapped *mapped;          /* NULL: the one FMU above; else the instances of a plant file */
+    long unit, call;               /* the instance and the index of the call in its phase that stopped the loop */
+    long resume;                   /* the first call of the first phase to make (after a warning: call + 1) */
 } cosim_loop;
 
 /* Phases of a row, in order. */

@@ -11,7 +11,7 @@
 
 #include "cosim_native.h"
 
-#define NATIVE_ABI 3
+#define NATIVE_ABI 4
 
 long cosim_native_abi(void) { return NATIVE_ABI; }
 
@@ -272,14 +272,110 @@ static void mark(cosim_loop *L, long row, long phase)
     }
 }
 
-/* Rows [row, rows) of the chunk, the first from `phase` on. Returns 0 when all are done, otherwise
- * the FMI status of the call that did not return fmi2OK (or COSIM_CONTROLLER_REFUSED), with
- * loop->row and loop->phase saying where. After an fmi2Warning the caller continues with the
- * next phase. */
+/* The calls of a phase are numbered from 0; a call that does not return fmi2OK stops the loop with
+ * L->unit and L->call saying which, and the caller resumes after a warning from L->resume = call + 1. */
+static int stopped(cosim_loop *L, long unit, long call, int status)
+{
+    L->unit = unit;
+    L->call = call;
+    return status;
+}
+
+/* MappedPlant.read_outputs: every instance not read since its step, then the outputs' conversions. */
+static int mapped_read_outputs(cosim_loop *L, cosim_mapped *M, double *b, long row, long from)
+{
+    for (long k = from; k < M->n_units; k++) {
+        cosim_unit *u = &M->units[k];
+        if (u->fresh) {
+            u->fresh = 0;
+            continue;
+        }
+        mark(L, row, COSIM_PHASE_GET);
+        int status = u->get_real(u->component, u->vr_out, (size_t)u->n_out, u->local + u->n_in);
+        if (status)
+            return stopped(L, k, k, status);
+    }
+    for (long j = 0; j < M->n_outputs; j++) {
+        const cosim_route *r = &M->outputs[j];
+        b[r->column] = r->gain * M->units[r->unit].local[r->slot] + r->offset;
+    }
+    return 0;
+}
+
+/* MappedPlant.write_inputs and _write_sums: the controller's inputs into the instances' rows. */
+static void mapped_write_inputs(cosim_mapped *M, const double *b)
+{
+    for (long j = 0; j < M->n_inputs; j++) {
+        const cosim_route *r = &M->inputs[j];
+        cosim_unit *u = &M->units[r->unit];
+        double value = r->gain * b[r->column] + r->offset;
+        switch (r->kind) {
+        case COSIM_ROUTE_ASSIGN:
+            u->local[r->slot] = value;
+            break;
+        case COSIM_ROUTE_ADD:
+            u->local[r->slot] += value;
+            break;
+        case COSIM_ROUTE_PENDING_ASSIGN:
+            u->pending[r->slot] = value;
+            break;
+        default:
+            u->pending[r->slot] += value;
+        }
+    }
+}
+
+/* MappedPlant.do_step: per instance in order (calls 3k, 3k + 1, 3k + 2) its connected inputs and fmi2SetReal,
+ * fmi2DoStep, and for a source of connections fmi2GetReal of the outputs at t + h. */
+static int mapped_do_step(cosim_loop *L, cosim_mapped *M, double t, long row, long from)
+{
+    for (long k = from / 3; k < M->n_units; k++) {
+        cosim_unit *u = &M->units[k];
+        int status;
+        long first = k == from / 3 ? from % 3 : 0;
+        if (first <= 0) {
+            for (long g = u->first_group; g < u->first_group + u->n_groups; g++) {
+                const cosim_group *G = &M->groups[g];
+                double value = u->pending[G->slot];
+                for (long j = G->first_term; j < G->first_term + G->n_terms; j++) {
+                    const cosim_term *T = &M->terms[j];
+                    value += T->gain * M->units[T->unit].local[T->slot] + T->offset;
+                }
+                u->local[G->slot] = value;
+            }
+            mark(L, row, COSIM_PHASE_STEP);
+            status = u->set_real(u->component, u->vr_in, (size_t)u->n_in, u->local);
+            if (status)
+                return stopped(L, k, 3 * k, status);
+        }
+        if (first <= 1) {
+            mark(L, row, COSIM_PHASE_STEP);
+            status = u->do_step(u->component, t, L->h, 1);
+            if (status)
+                return stopped(L, k, 3 * k + 1, status);
+        }
+        if (u->is_source) {
+            u->fresh = 1;
+            mark(L, row, COSIM_PHASE_STEP);
+            status = u->get_real(u->component, u->vr_out, (size_t)u->n_out, u->local + u->n_in);
+            if (status)
+                return stopped(L, k, 3 * k + 2, status);
+        }
+    }
+    return 0;
+}
+
+/* Rows [row, rows) of the chunk, the first from `phase` on, and in that phase from call L->resume on. Returns
+ * 0 when all are done, otherwise the FMI status of the call that did not return fmi2OK (or
+ * COSIM_CONTROLLER_REFUSED), with loop->row, loop->phase, loop->unit and loop->call saying where. After an
+ * fmi2Warning the caller continues with the next call. */
 int cosim_loop_rows(cosim_loop *L, long row, long rows, long phase)
 {
     const long nc = L->columns;
-    for (; row < rows; row++, phase = COSIM_PHASE_GET) {
+    cosim_mapped *M = L->mapped;
+    long from = L->resume;
+    L->resume = 0;
+    for (; row < rows; row++, phase = COSIM_PHASE_GET, from = 0) {
         const long n = L->n0 + row;
         const double t = L->t0 + (double)n * L->h;
         double *b = L->block + row * nc;
@@ -287,12 +383,19 @@ int cosim_loop_rows(cosim_loop *L, long row, long rows, long phase)
         L->row = row;
         switch (phase) {
         case COSIM_PHASE_GET:
-            mark(L, row, COSIM_PHASE_GET);
-            status = L->get_real(L->component, L->vr_out, (size_t)L->n_out, b + L->output_column);
+            if (M != NULL) {
+                status = mapped_read_outputs(L, M, b, row, from);
+            } else if (from == 0) {
+                mark(L, row, COSIM_PHASE_GET);
+                status = stopped(L, 0, 0, L->get_real(L->component, L->vr_out, (size_t)L->n_out, b + L->output_column));
+            } else {
+                status = 0;
+            }
             if (status) {
                 L->phase = COSIM_PHASE_GET;
                 return status;
             }
+            from = 0;
             /* fall through */
         case COSIM_PHASE_CONTROL:
             if (L->controller != NULL) {
@@ -305,26 +408,37 @@ int cosim_loop_rows(cosim_loop *L, long row, long rows, long phase)
                     status = controller_update(L->controller, ref, b[L->jx], b[L->jy], theta_x, theta_y, L->held);
                     if (status) {
                         L->phase = COSIM_PHASE_CONTROL;
-                        return status;
+                        return stopped(L, 0, 0, status);
                     }
                 }
                 memcpy(b + L->command_column, L->held, (size_t)L->n_values * sizeof(double));
             }
             /* fall through */
         case COSIM_PHASE_SET:
-            if (n < L->last_n) {
-                mark(L, row, COSIM_PHASE_SET);
-                status = L->set_real(L->component, L->vr_in, (size_t)L->n_in, b + L->input_column);
-                if (status) {
-                    L->phase = COSIM_PHASE_SET;
-                    return status;
+            if (n < L->last_n && from == 0) {
+                if (M != NULL) {
+                    mapped_write_inputs(M, b);
+                } else {
+                    mark(L, row, COSIM_PHASE_SET);
+                    status = L->set_real(L->component, L->vr_in, (size_t)L->n_in, b + L->input_column);
+                    if (status) {
+                        L->phase = COSIM_PHASE_SET;
+                        return stopped(L, 0, 0, status);
+                    }
                 }
             }
+            from = 0;
             /* fall through */
         case COSIM_PHASE_STEP:
             if (n < L->last_n) {
-                mark(L, row, COSIM_PHASE_STEP);
-                status = L->do_step(L->component, t, L->h, 1);
+                if (M != NULL) {
+                    status = mapped_do_step(L, M, t, row, from);
+                } else if (from == 0) {
+                    mark(L, row, COSIM_PHASE_STEP);
+                    status = stopped(L, 0, 0, L->do_step(L->component, t, L->h, 1));
+                } else {
+                    status = 0;
+                }
                 if (status) {
                     L->phase = COSIM_PHASE_STEP;
                     return status;

@@ -220,6 +220,33 @@ class MappedPlant(Plant):
     def describe(self) -> dict[str, Any]:
         return {**self._description, "instances": [s.describe() for s in self.slaves]}
 
+    # -- the compiled loop --------------------------------------------------------------------------------
+    def compiled_loop(self, layout, controller_form):
+        """The compiled loop over every instance (``mapped_*`` in ``src/cosim/native/fast_loop.c``), or ``None``
+        (the Python loop): unless every instance is an in-process Co-Simulation :class:`~cosim.fmi.FmuSlave`
+        reading Real outputs only, and the per-step methods here are those fast_loop.c transcribes."""
+        from cosim import native
+        from cosim.fmi import fastloop
+
+        if not all(type(s) is FmuSlave and s.steps_natively for s in self.slaves) or not fastloop.available():
+            return None
+        if not native.transcription_current("MappedPlant", TRANSCRIBED, TRANSCRIBED_FINGERPRINT):
+            return None
+        inputs = [(kind, *link) for kind, links in zip(("assign", "add", "pending_assign", "pending_add"),
+                                                          (self._in_assign, *self._in_rest)) for link in links]
+        plan = fastloop.UnitsPlan(slaves=list(self.slaves), locals=[local.reshape(-1) for local in self._locals],
+                                  pending=[list(p) for p in self._pending], is_source=list(self._is_source),
+                                  fresh=list(self._fresh), inputs=inputs, outputs=list(self._out_links),
+                                  couplings=[[(slot, list(terms)) for slot, terms in c] for c in self._couplings])
+        return fastloop.CompiledLoop(None, self._block, layout, controller_form, plan=plan)
+
+
+#: The per-step methods that fast_loop.c transcribes (mapped_read_outputs, mapped_write_inputs, mapped_do_step),
+#: and their fingerprint (:func:`cosim.native.code_fingerprint`): after a change here plant files run in Python
+#: until fast_loop.c has the same change and the fingerprint is updated (tests/test_fast_loop_plant.py says which).
+TRANSCRIBED = (MappedPlant.write_inputs, MappedPlant._write_sums, MappedPlant.do_step, MappedPlant.read_outputs)
+TRANSCRIBED_FINGERPRINT = "242fb8db78f6bf60"
+
 
 def _append_once(items: list[str], name: str) -> None:
     if name not in items:
