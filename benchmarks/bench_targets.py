@@ -20,7 +20,11 @@ Rows:
    against ``simulate_fmu`` of the same steps in process (median of three);
 5. ``--isolate`` per step over the in-process run, marginal, ``ccc_dob``, no time series;
 6. ``2dof`` (with the bundled plant's own mechanics: friction and compliance terms on) marginal per step,
-   npy recording, compiled loop over the Python loop (``COSIM_NATIVE=0``) in the same process.
+   npy recording, compiled loop over the Python loop (``COSIM_NATIVE=0``) in the same process;
+7. a mapped plant file over the same ``xytable.fmu`` (every X signal through a conversion, so that it runs as
+   a :class:`~cosim.plants.mapped.MappedPlant`), ``ccc_dob``, npy, marginal per step, over ``--fmu``;
+8. a whole sweep of canonical-circle points (``--workers 1``, summary only): its wall time per point, from the
+   call to its return, over the same steps at fmpy's marginal per-step cost.
 
 ``--rows 1,6`` measures only the rows named (``--rows 6 --short 20000 --long 80000`` is a quick 2dof figure).
 """
@@ -42,15 +46,19 @@ OUTPUTS = ["x", "y", "theta_x", "theta_y", "omega_x", "omega_y"]
 CIRCLE_STEPS = 2738  # the canonical circle: 2739 rows of 1 ms
 
 
+MAPPED_PLANT = ROOT / "benchmarks" / "xytable_mapped.toml"
+
+
 def cosim_run_s(steps: int, timeseries: str, isolate: bool = False, controller: str = "ccc_dob",
-                native_on: bool = True) -> float:
+                native_on: bool = True, plant: Path | None = None) -> float:
     from cosim.master.runner import RunConfig, run
 
     saved = os.environ.get("COSIM_NATIVE")
     os.environ["COSIM_NATIVE"] = "1" if native_on else "0"
     try:
         with tempfile.TemporaryDirectory(prefix="cosim-bench-") as out:
-            config = RunConfig(fmu=FMU, controller=controller, stop_time_s=steps * 1e-3, out=Path(out) / "run",
+            source = {"fmu": FMU} if plant is None else {"plant": plant}
+            config = RunConfig(**source, controller=controller, stop_time_s=steps * 1e-3, out=Path(out) / "run",
                                plot=False, progress=False, timeseries_format=timeseries, isolate=isolate)
             t0 = time.perf_counter()
             report = run(config)
@@ -73,6 +81,21 @@ def fmpy_simulate_s(steps: int) -> float:
                           output=OUTPUTS, fmi_type="CoSimulation")
     wall = time.perf_counter() - t0
     assert len(result) == steps + 1
+    return wall
+
+
+def sweep_s(points: int) -> float:
+    """The wall time of a whole sweep of ``points`` canonical circles (one worker, summary only)."""
+    from cosim.master.runner import RunConfig
+    from cosim.studies.sweep import monte_carlo_points, parse_distribution, sweep
+
+    base = RunConfig(fmu=FMU, controller="ccc_dob", plot=False, progress=False)
+    chosen = monte_carlo_points([parse_distribution("J_scale=uniform:0.8:1.5")], points, seed=0)
+    with tempfile.TemporaryDirectory(prefix="cosim-bench-") as out:
+        t0 = time.perf_counter()
+        rows = sweep(base, chosen, Path(out) / "sweep", workers=1, progress=False)
+        wall = time.perf_counter() - t0
+    assert all(r["status"] == "completed" for r in rows), [r["error"] for r in rows if r["error"]]
     return wall
 
 
@@ -116,7 +139,7 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=7, help="pairs of processes (row 3)")
     parser.add_argument("--points", type=int, default=32, help="points of the sweep (row 4)")
     parser.add_argument("--isolate-steps", type=int, default=400_000, help="steps of the long isolated run (row 5)")
-    parser.add_argument("--rows", default="1,2,3,4,5,6", help="the rows to measure, e.g. 6 or 1,2,6")
+    parser.add_argument("--rows", default="1,2,3,4,5,6,7,8", help="the rows to measure, e.g. 6 or 1,2,6")
     args = parser.parse_args()
     rows = {int(r) for r in args.rows.split(",") if r.strip()}
     load_before = os.getloadavg()
@@ -139,6 +162,10 @@ def main() -> None:
         isolate_row(args)
     if 6 in rows:
         two_dof_row(args, span)
+    if 7 in rows:
+        plant_file_row(args, span)
+    if 8 in rows:
+        whole_sweep_row(args, span)
     load_after = os.getloadavg()
     print(f"\nload average after (1, 5, 15 min): {load_after[0]:.2f} {load_after[1]:.2f} {load_after[2]:.2f}")
 
@@ -157,6 +184,32 @@ def two_dof_row(args, span: int) -> None:
           f"(compiled {statistics.median(a for a, _ in pairs) * 1e6:.2f} us/step, "
           f"Python loop {statistics.median(b for _, b in pairs) * 1e6:.2f} us/step)")
     print(f"  6. 2dof compiled / Python loop : {paired(pairs):.2f}")
+
+
+def plant_file_row(args, span: int) -> None:
+    cosim_run_s(2000, "npy", plant=MAPPED_PLANT)  # warm-up
+    pairs = []
+    for _ in range(args.repeat):
+        mapped = (cosim_run_s(args.long, "npy", plant=MAPPED_PLANT) - cosim_run_s(args.short, "npy",
+                                                                                   plant=MAPPED_PLANT)) / span
+        direct = (cosim_run_s(args.long, "npy") - cosim_run_s(args.short, "npy")) / span
+        pairs.append((mapped, direct))
+    print(f"\nmapped plant file over xytable.fmu, ccc_dob, npy, marginal per step, {args.short}-{args.long} steps, "
+          f"{args.repeat} interleaved repeats (plant file {statistics.median(a for a, _ in pairs) * 1e6:.2f} us/step, "
+          f"--fmu {statistics.median(b for _, b in pairs) * 1e6:.2f} us/step)")
+    print(f"  7. plant file per step / --fmu per step : {paired(pairs):.2f}   target <= 1.3")
+
+
+def whole_sweep_row(args, span: int) -> None:
+    sweep_s(2)  # warm-up
+    pairs = []
+    for _ in range(args.repeat):
+        fmpy_m = (fmpy_simulate_s(args.long) - fmpy_simulate_s(args.short)) / span
+        pairs.append((sweep_s(args.points) / args.points, CIRCLE_STEPS * fmpy_m))
+    print(f"\nwhole sweep of {args.points} canonical circles, --workers 1, summary only "
+          f"(cosim {statistics.median(a for a, _ in pairs) * 1e3:.1f} ms/point, the same steps at fmpy's marginal "
+          f"cost {statistics.median(b for _, b in pairs) * 1e3:.1f} ms)")
+    print(f"  8. sweep wall time per point / fmpy marginal cost of its steps : {paired(pairs):.2f}   target <= 1.0")
 
 
 def marginal_rows(args, span: int) -> None:
