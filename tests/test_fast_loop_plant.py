@@ -347,3 +347,42 @@ def test_vendor_plant_files_compiled_equal_python(vendor, tmp_path, monkeypatch,
                            scenario=scenario, stop_time_s=0.4)
     np.testing.assert_array_equal(fast, slow)
     assert np.ptp(fast[:, 1]) > 1e-3
+
+
+# ------------------------------------------------------------------------------------------------ --isolate
+
+@pytest.mark.parametrize("structure", ["one_fmu_signs", "connected"])
+def test_an_isolated_plant_file_steps_compiled_chunks_in_one_child_with_the_same_results(tmp_path, structure):
+    plant = xytable_plant(tmp_path, structure)
+    runs = []
+    for isolate in (False, True):
+        out = tmp_path / f"isolate-{isolate}"
+        report = run(RunConfig(plant=plant, controller="ccc_dob", scenario="dc_disturbance", out=out, plot=False,
+                               progress=False, timeseries_format="npy", stop_time_s=0.5, isolate=isolate))
+        assert report.outcome.error is None, report.outcome.error
+        runs.append((np.load(out / "timeseries.npy"), json.loads((out / "summary.json").read_text())))
+    (direct, direct_summary), (isolated, isolated_summary) = runs
+    assert direct_summary["loop"] == isolated_summary["loop"] == "compiled"
+    assert isolated_summary["isolate"] is True
+    np.testing.assert_array_equal(isolated, direct)
+
+
+def test_a_crash_of_one_instance_of_an_isolated_plant_file_keeps_the_rows_before_it(tmp_path):
+    from cosim.errors import FmuCrash
+    from cosim.fmi.build import build_fmu
+
+    faulty = build_fmu(REPO / "fmus" / "faulty", tmp_path / "faulty.fmu")
+    plant = tmp_path / "crashing.toml"
+    plant.write_text(FAULTY_PLANT.format(fmu=faulty, nominal=NOMINAL, fault=6))  # segfault in ay's step at 0.2 s
+    healthy = tmp_path / "healthy.toml"
+    healthy.write_text(FAULTY_PLANT.format(fmu=faulty, nominal=NOMINAL, fault=0))
+    common = dict(controller="ccc_dob", plot=False, progress=False, timeseries_format="npy", stop_time_s=0.4,
+                  isolate=True, timeout_s=60.0)
+    report = run(RunConfig(plant=plant, out=tmp_path / "crash", **common))
+    assert isinstance(report.outcome.error, FmuCrash) and report.exit_code == FmuCrash.exit_code
+    message = str(report.outcome.error)
+    assert "crashing.toml" in message and "fmi2DoStep(t=0.2 s" in message and "(step 200)" in message
+    run(RunConfig(plant=healthy, out=tmp_path / "healthy", **common))
+    kept, reference = (np.load(tmp_path / name / "timeseries.npy") for name in ("crash", "healthy"))
+    assert kept.shape[0] == 201  # the rows up to the one whose step crashed, as in process
+    np.testing.assert_array_equal(kept, reference[:201])

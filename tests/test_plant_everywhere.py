@@ -28,7 +28,8 @@ def in_process(out: Path, **fields) -> dict:
 
 @pytest.mark.parametrize("plant_file", ["torque_stage.toml", "amplifier_table.toml"])
 def test_isolate_with_a_plant_file_gives_the_in_process_results(vendor, tmp_path, plant_file):
-    """Each FMU instance in a child process of its own (two here), the same conversions and sums."""
+    """The plant's FMU instances (two here) in one child process, stepped there in whole chunks of the compiled
+    loop, with the same conversions and sums."""
     common = dict(plant=vendor / plant_file, controller="ccc_dob", scenario="dc_disturbance", stop_time_s=STOP_S)
     direct = in_process(tmp_path / "direct", **common)
     isolated = in_process(tmp_path / "isolated", isolate=True, timeout_s=120.0, **common)
@@ -41,10 +42,11 @@ def test_isolate_with_a_plant_file_gives_the_in_process_results(vendor, tmp_path
     from cosim.fmi.isolation import IsolatedPlant
     from cosim.plants.plantfile import load_plant_file
 
-    with load_plant_file(vendor / plant_file) as description:  # two FMU instances, each in its own process
+    assert isolated["loop"] == direct["loop"] == "compiled"
+    with load_plant_file(vendor / plant_file) as description:  # every FMU instance in one process
         plant = description.build_plant(isolate=True, timeout_s=5.0)
-        assert len(plant.slaves) == 2 and all(isinstance(s, IsolatedPlant) for s in plant.slaves)
-        assert all(s.timeout_s == 5.0 for s in plant.slaves)
+        assert isinstance(plant, IsolatedPlant) and plant.timeout_s == 5.0
+        assert [i["instance"] for i in plant.describe()["instances"]] == [u.name for u in description.fmus]
         plant.close()
 
 

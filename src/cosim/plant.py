@@ -99,11 +99,12 @@ class Plant(ABC):
         """What ran, for ``summary.json``."""
         return {}
 
-    def compiled_loop(self, layout: LoopLayout, controller_form: Any | None):
+    def compiled_loop(self, layout: LoopLayout, controller_form: Any | None, progress: np.ndarray | None = None):
         """A native stepper of whole chunks (:class:`cosim.fmi.fastloop.CompiledLoop`), or ``None``.
 
         Called after :meth:`bind`. ``controller_form`` is the compiled form of the controller
-        (:func:`cosim.controllers.compiled.compiled_form`), ``None`` for an open loop. Plants that
-        cannot step natively return ``None`` and the master steps them from Python.
+        (:func:`cosim.controllers.compiled.compiled_form`), ``None`` for an open loop; ``progress``
+        two int64 values the loop sets to (row, phase) before every FMU call (an isolated child's).
+        Plants that cannot step natively return ``None`` and the master steps them from Python.
         """
         return None

@@ -13,6 +13,9 @@ row's inputs into the buffer and sends ``step t h``; the child sets the inputs, 
 ``fmi2DoStep``, reads the outputs into the buffer and answers ``ok``, or the error its FMU raised,
 which the parent raises again as the same :mod:`cosim.errors` class with the same message.
 
+:meth:`IsolatedPlant.of_plant` puts a whole plant in the child instead of one FMU: a plant file's instances, with
+their conversions and connections (``cosim run --plant ... --isolate``).
+
 With a preset controller (or open loop) and the native helpers, the child runs the compiled loop
 (:mod:`cosim.fmi.fastloop`) over a copy of the record block in a file both processes map, one
 request per chunk of rows instead of one per step: the isolation then costs a round trip and two
@@ -22,6 +25,7 @@ shared file, so a crash or a hang is still reported with the call, the time and 
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import multiprocessing
@@ -35,7 +39,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -61,6 +65,7 @@ _START, _STEP, _SET, _CLOSE = b"B", b"S", b"V", b"C"
 _LOOP, _CHUNK = b"L", b"K"  # set up the compiled loop over the shared block; step one chunk of it
 _CHUNK_MESSAGE = struct.Struct("<cIqq")  # b"K", 16, first step, rows
 _OK, _ERROR, _REFUSED = b"k", b"e", b"r"
+_NOT_COMPILED = b"python"  # the answer to _LOOP when the child's plant has no compiled loop
 _OK_MESSAGE = _HEADER.pack(_OK, 0)
 _READ_SIZE = 65536
 
@@ -93,23 +98,68 @@ class IsolatedPlant(Plant):
     def __init__(self, archive: FmuArchive, inputs: Iterable[str], outputs: Iterable[str] | None = None,
                  instance_name: str | None = None, timeout_s: float | None = None,
                  start_method: str = "spawn") -> None:
-        if timeout_s is not None and (isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float))
-                                      or not math.isfinite(timeout_s) or timeout_s <= 0):
-            raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout_s!r}")
-        if start_method not in ("spawn", "forkserver"):
-            raise ConfigError(f"start_method must be 'spawn' or 'forkserver', got {start_method!r}")
+        self._check_options(timeout_s, start_method)
         probe = FmuSlave(archive, inputs=inputs, outputs=outputs, instance_name=instance_name)  # loads nothing
         self.input_names = probe.input_names
         self.output_names = probe.output_names
         self.instance_name = probe.instance_name
         self._native_compatible = probe.reads_real_outputs_only and archive.interface == "cs"
-        #: How the child opens the FMU: the same interface and Model Exchange tolerance as ``archive``.
-        self._archive_options = {"interface": archive.requested_interface, "tolerance": archive.tolerance}
+        #: How the child makes its plant: the FMU with the same interface and Model Exchange tolerance as ``archive``.
+        archive_options = {"interface": archive.requested_interface, "tolerance": archive.tolerance}
+        self._factory = functools.partial(_fmu_in_child, str(archive.path), self.input_names, self.output_names,
+                                          self.instance_name, archive_options)
         self._step_function = "fmi3DoStep" if archive.fmi_major == 3 else "fmi2DoStep"
         self.fmu_path = Path(archive.path)
         self.timeout_s = None if timeout_s is None else float(timeout_s)
         self.start_method = start_method
         self._description = probe.describe()
+        self._counts()
+
+    @classmethod
+    def of_plant(cls, factory: Callable[[], tuple[Plant, Callable[[], None]]], input_names: Iterable[str],
+                 output_names: Iterable[str], path: Path, name: str, description: Mapping[str, Any],
+                 timeout_s: float | None = None, start_method: str = "spawn", native: bool = True,
+                 step_function: str = "doStep") -> "IsolatedPlant":
+        """A whole plant (e.g. a plant file's FMU instances) in one child process.
+
+        Parameters
+        ----------
+        factory : callable
+            Picklable; called in the child, returns the plant and a function that frees what it opened.
+        input_names, output_names : iterable of str
+            The plant's, as ``factory``'s plant has them.
+        path, name : Path, str
+            The file and the name the error messages give.
+        description : mapping
+            What ran, for ``summary.json``.
+        native : bool
+            Whether the child's plant can step in the compiled loop (it says so itself when it cannot).
+        step_function : str
+            The FMI function named when a step crashes or hangs.
+        """
+        self = cls.__new__(cls)
+        self._check_options(timeout_s, start_method)
+        self.input_names, self.output_names = tuple(input_names), tuple(output_names)
+        self.instance_name = name
+        self._native_compatible = native
+        self._factory = factory
+        self._step_function = step_function
+        self.fmu_path = Path(path)
+        self.timeout_s = None if timeout_s is None else float(timeout_s)
+        self.start_method = start_method
+        self._description = dict(description)
+        self._counts()
+        return self
+
+    @staticmethod
+    def _check_options(timeout_s, start_method) -> None:
+        if timeout_s is not None and (isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float))
+                                      or not math.isfinite(timeout_s) or timeout_s <= 0):
+            raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout_s!r}")
+        if start_method not in ("spawn", "forkserver"):
+            raise ConfigError(f"start_method must be 'spawn' or 'forkserver', got {start_method!r}")
+
+    def _counts(self) -> None:
         self._n_in = len(self.input_names)
         self._n_out = len(self.output_names)
         #: The child process while one runs (between :meth:`start` and :meth:`close`).
@@ -135,8 +185,8 @@ class IsolatedPlant(Plant):
         parent_end, child_end = context.Pipe(duplex=True)
         self.process = context.Process(
             target=_child_main, name=f"cosim-fmu-{self.instance_name}", daemon=True,
-            args=(child_end, shared, str(self.fmu_path), self.input_names, self.output_names, self.instance_name,
-                  str(self._work_dir), logging.getLogger("cosim").getEffectiveLevel(), self._archive_options))
+            args=(child_end, shared, self._factory, self._n_in, self._n_out, str(self._work_dir),
+                  logging.getLogger("cosim").getEffectiveLevel()))
         try:
             self.process.start()
         finally:
@@ -214,13 +264,14 @@ class IsolatedPlant(Plant):
             return
         self._answer(reply, self._step_call(t_s, step_s), t_s)
 
-    def compiled_loop(self, layout, controller_form):
+    def compiled_loop(self, layout, controller_form, progress=None):
         """The child's compiled loop over a shared copy of the block (:class:`IsolatedLoop`), or ``None``."""
         from cosim.fmi import fastloop
 
         if self._conn is None or not self._native_compatible or not fastloop.available():
             return None
-        return IsolatedLoop(self, self._block, layout, controller_form)
+        loop = IsolatedLoop(self, self._block, layout, controller_form)
+        return loop if loop.compiled else None
 
     def _step_call(self, t_s: float, step_s: float) -> str:
         return f"{self._step_function}(t={t_s:.9g} s, h={step_s:.9g} s)"
@@ -366,8 +417,11 @@ class IsolatedLoop:
         self._progress = shared[rows * columns + 8 * rows:].view(np.int64)  # row, phase, uses_motor
         self._progress[:] = -1
         form = None if controller_form is None else dataclasses.replace(controller_form, controller=None)
-        plant._request(_LOOP, pickle.dumps((str(path), rows, columns, plant._input_column, plant._output_column,
-                                            layout, form)), "the set-up of the compiled loop", None)
+        answer = plant._request(_LOOP, pickle.dumps((str(path), rows, columns, plant._input_column,
+                                                     plant._output_column, layout, form)),
+                                "the set-up of the compiled loop", None)
+        #: False when the child's plant cannot step in the compiled loop (the master then steps it per request).
+        self.compiled = answer != _NOT_COMPILED
 
     @property
     def uses_motor_encoder(self) -> bool | None:
@@ -489,9 +543,25 @@ def _exit_when_orphaned() -> None:
     threading.Thread(target=watch, name="cosim-orphan-watch", daemon=True).start()
 
 
-def _child_main(conn, shared, fmu_path: str, inputs: tuple[str, ...], outputs: tuple[str, ...],
-                instance_name: str, work_dir: str, log_level: int, archive_options: dict | None = None) -> None:
-    """The child's loop: one FMU instance, driven by the parent's requests until it asks to close."""
+def _fmu_in_child(fmu_path: str, inputs: tuple[str, ...], outputs: tuple[str, ...], instance_name: str,
+                  archive_options: dict) -> tuple[FmuSlave, Callable[[], None]]:
+    """The child's plant of :class:`IsolatedPlant` over one FMU, and what closes it."""
+    archive = FmuArchive(fmu_path, **archive_options)
+    try:
+        slave = FmuSlave(archive, inputs=inputs, outputs=outputs, instance_name=instance_name)
+    except BaseException:
+        archive.close()
+        raise
+
+    def close() -> None:
+        slave.close()
+        archive.close()
+
+    return slave, close
+
+
+def _child_main(conn, shared, factory, n_inputs: int, n_outputs: int, work_dir: str, log_level: int) -> None:
+    """The child's loop: the plant ``factory()`` makes, driven by the parent's requests until it asks to close."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's SIGTERM-as-Ctrl-C: a SIGTERM ends a worker
     try:  # a crashing FMU leaves no core file behind
@@ -506,21 +576,19 @@ def _child_main(conn, shared, fmu_path: str, inputs: tuple[str, ...], outputs: t
     _exit_when_orphaned()
     fd = conn.fileno()
     try:
-        archive = FmuArchive(fmu_path, **(archive_options or {}))
-        slave = FmuSlave(archive, inputs=inputs, outputs=outputs, instance_name=instance_name)
-        buffer = np.frombuffer(shared, dtype=np.float64)[:len(inputs) + len(outputs)].reshape(1, -1)
+        plant, close = factory()
+        buffer = np.frombuffer(shared, dtype=np.float64)[:n_inputs + n_outputs].reshape(1, -1)
     except BaseException as exc:
         _send(fd, _ERROR, _error_payload(exc))
         return
     _send(fd, _OK)
     try:
-        _serve(fd, slave, archive, buffer, len(inputs))
+        _serve(fd, plant, close, buffer, n_inputs)
     finally:
-        slave.close()
-        archive.close()
+        close()
 
 
-def _serve(fd: int, slave: FmuSlave, archive: FmuArchive, buffer: np.ndarray, n_inputs: int) -> None:
+def _serve(fd: int, slave: Plant, close: Callable[[], None], buffer: np.ndarray, n_inputs: int) -> None:
     unpack_step = _STEP_MESSAGE.unpack
     loop = None  # the compiled loop, once the parent has set it up
     while True:
@@ -562,6 +630,10 @@ def _serve(fd: int, slave: FmuSlave, archive: FmuArchive, buffer: np.ndarray, n_
                 slave.read_outputs(0)
             elif kind == _LOOP:
                 loop = _ChildLoop(slave, *pickle.loads(payload))
+                if loop.native is None:
+                    loop = None
+                    _send(fd, _OK, _NOT_COMPILED)
+                    continue
             elif kind == _CHUNK:
                 _, _, n0, rows = _CHUNK_MESSAGE.unpack(message[:_CHUNK_MESSAGE.size])
                 loop.run_chunk(n0, rows)
@@ -570,8 +642,7 @@ def _serve(fd: int, slave: FmuSlave, archive: FmuArchive, buffer: np.ndarray, n_
                 slave.set_value(name, value)
                 slave.read_outputs(0)
             elif kind == _CLOSE:
-                slave.close()
-                archive.close()
+                close()
                 _send(fd, _OK)
                 return
             _send(fd, _OK)
@@ -590,10 +661,8 @@ def _serve(fd: int, slave: FmuSlave, archive: FmuArchive, buffer: np.ndarray, n_
 class _ChildLoop:
     """The child's side of :class:`IsolatedLoop`: the compiled loop over the shared file."""
 
-    def __init__(self, slave: FmuSlave, path: str, rows: int, columns: int, input_column: int,
+    def __init__(self, slave: Plant, path: str, rows: int, columns: int, input_column: int,
                  output_column: int, layout, form) -> None:
-        from cosim.fmi.fastloop import CompiledLoop
-
         count = rows * columns + 8 * rows + 4
         self._shared = np.memmap(path, dtype=np.float64, mode="r+", shape=(count,))
         block = self._shared[:rows * columns].reshape(rows, columns)
@@ -601,7 +670,8 @@ class _ChildLoop:
         self._progress = self._shared[rows * columns + 8 * rows:].view(np.int64)
         self._closed_loop = form is not None
         slave.bind(block, input_column, output_column)
-        self._loop = CompiledLoop(slave, block, layout, form, progress=self._progress)
+        #: The plant's compiled loop over the shared block, or None (it has none).
+        self.native = self._loop = slave.compiled_loop(layout, form, progress=self._progress)
 
     def run_chunk(self, n0: int, rows: int) -> None:
         reference = [self._reference[k, :rows] for k in range(8)] if self._closed_loop else None

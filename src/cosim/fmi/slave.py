@@ -206,14 +206,14 @@ class FmuSlave(Plant):
         raise RuntimeError("FmuSlave.start() must be called before do_step()")
 
     # -- the compiled loop ------------------------------------------------------------------------
-    def compiled_loop(self, layout, controller_form):
+    def compiled_loop(self, layout, controller_form, progress=None):
         """A :class:`cosim.fmi.fastloop.CompiledLoop` over this instance, or ``None`` (the Python loop): without
         the native library, or when outputs other than Real ones are read (the loop reads one Real block)."""
         from cosim.fmi import fastloop
 
         if not self.steps_natively or not fastloop.available():
             return None
-        return fastloop.CompiledLoop(self, self._block, layout, controller_form)
+        return fastloop.CompiledLoop(self, self._block, layout, controller_form, progress=progress)
 
     @property
     def steps_natively(self) -> bool:

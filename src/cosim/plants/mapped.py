@@ -221,7 +221,7 @@ class MappedPlant(Plant):
         return {**self._description, "instances": [s.describe() for s in self.slaves]}
 
     # -- the compiled loop --------------------------------------------------------------------------------
-    def compiled_loop(self, layout, controller_form):
+    def compiled_loop(self, layout, controller_form, progress=None):
         """The compiled loop over every instance (``mapped_*`` in ``src/cosim/native/fast_loop.c``), or ``None``
         (the Python loop): unless every instance is an in-process Co-Simulation :class:`~cosim.fmi.FmuSlave`
         reading Real outputs only, and the per-step methods here are those fast_loop.c transcribes."""
@@ -238,7 +238,7 @@ class MappedPlant(Plant):
                                   pending=[list(p) for p in self._pending], is_source=list(self._is_source),
                                   fresh=list(self._fresh), inputs=inputs, outputs=list(self._out_links),
                                   couplings=[[(slot, list(terms)) for slot, terms in c] for c in self._couplings])
-        return fastloop.CompiledLoop(None, self._block, layout, controller_form, plan=plan)
+        return fastloop.CompiledLoop(None, self._block, layout, controller_form, progress=progress, plan=plan)
 
 
 #: The per-step methods that fast_loop.c transcribes (mapped_read_outputs, mapped_write_inputs, mapped_do_step),

@@ -126,6 +126,8 @@ class PlantDescription:
     order_given: bool = False
     late_connections: list[str] = dataclasses.field(default_factory=list)
     mechanics_groups: list = dataclasses.field(default_factory=list)
+    #: ``interface`` and ``tolerance`` the file was loaded with (:func:`cosim.plants.plantfile.load_plant_file`).
+    run_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     _archives: list[FmuArchive] = dataclasses.field(default_factory=list, repr=False)
 
     # -- what the runner needs -------------------------------------------------------------------------
@@ -274,10 +276,10 @@ class PlantDescription:
         Parameters
         ----------
         isolate : bool
-            Run every FMU instance in a child process of its own
-            (:class:`cosim.fmi.isolation.IsolatedPlant`), with the same conversions.
+            Run the plant, every FMU instance with the same conversions, in one child process
+            (:class:`cosim.fmi.isolation.IsolatedPlant`); the compiled loop steps whole chunks there.
         timeout_s : float or None
-            With ``isolate``: the wall-clock limit of each instance [s].
+            With ``isolate``: the wall-clock limit of the run [s].
         """
         from cosim.plants.mapped import MappedPlant, RenamedSlave
 
@@ -286,19 +288,25 @@ class PlantDescription:
         from cosim.fmi import FmuSlave
         from cosim.plants.ssp.system import SspSystem, make_instance
 
-        factory: Any = FmuSlave
-        if isolate:
-            from cosim.fmi.isolation import IsolatedPlant
-
-            factory = functools.partial(IsolatedPlant, timeout_s=timeout_s)
-        options: dict[str, Any] = {"slave_factory": functools.partial(make_instance, factory)}
+        options: dict[str, Any] = {"slave_factory": functools.partial(make_instance, FmuSlave)}
         routes = [*self.inputs.values(), *self.outputs.values()]
         if (not isolate and len(self.fmus) == 1 and not self.connections and not self.input_sums
                 and RenamedSlave.is_identity(routes) and not isinstance(self.fmus[0].archive, SspSystem)):
             return RenamedSlave(self.fmus[0], self.inputs, self.outputs, self.input_names, self.output_names,
                                 self.describe())
-        return MappedPlant(self.fmus, self.inputs, self.outputs, self.connections, input_names=self.input_names,
-                           output_names=self.output_names, description=self.describe(), **options)
+        plant = MappedPlant(self.fmus, self.inputs, self.outputs, self.connections, input_names=self.input_names,
+                            output_names=self.output_names, description=self.describe(), **options)
+        if not isolate:
+            return plant
+        from cosim.fmi.isolation import IsolatedPlant
+
+        native = all(getattr(s, "reads_real_outputs_only", False) and u.archive.interface == "cs"
+                     and not isinstance(u.archive, SspSystem) for s, u in zip(plant.slaves, self.fmus))
+        versions = {u.archive.fmi_major for u in self.fmus if not isinstance(u.archive, SspSystem)}
+        return IsolatedPlant.of_plant(
+            functools.partial(plant_in_child, str(self.path), self.run_options), plant.input_names,
+            plant.output_names, self.path, self.name, plant.describe(), timeout_s=timeout_s, native=native,
+            step_function={2: "fmi2DoStep", 3: "fmi3DoStep"}.get(*versions) if len(versions) == 1 else "doStep")
 
     def start_value(self, signal: str) -> float:
         """The controller-side value of an input signal at the FMU's start value (0 without one).
@@ -404,3 +412,16 @@ class PlantDescription:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def plant_in_child(path: str, run_options: dict[str, Any]):
+    """The plant of the file ``path`` for the child process of an isolated run, and what closes it."""
+    from cosim.plants.plantfile.loader import load_plant_file
+
+    description = load_plant_file(path, **run_options)
+    try:
+        plant = description.build_plant()
+    except BaseException:
+        description.close()
+        raise
+    return plant, description.close

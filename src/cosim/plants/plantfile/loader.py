@@ -65,7 +65,7 @@ def _read(source: PlantSource, archives: dict, run_options: dict) -> PlantDescri
                             nominal=nominal, fmus=fmus, inputs=inputs, outputs=outputs, starts=starts,
                             model_parameters=model, connections=connections,
                             order_given=plant.get("order") is not None, late_connections=late,
-                            input_sums=feeds.sums(), mechanics_groups=mechanics,
+                            input_sums=feeds.sums(), mechanics_groups=mechanics, run_options=dict(run_options),
                             _archives=list(archives.values())).with_file_mechanics()
 
 
