@@ -248,7 +248,8 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
           nominal: Mapping[str, Any] | None = None, step_s: float = 1e-3, stop_time_s: float | None = None,
           workers: int | None = None, scheduler: str | None = None, keep_timeseries: bool = False,
           timeout_s: float | None = None, max_points: int | None = None, out: str | Path = "results/sweep",
-          progress: bool = False, run_options: Mapping[str, Any] | None = None) -> SweepResult:
+          progress: bool = False, run_options: Mapping[str, Any] | None = None, plot: bool = True,
+          parquet: bool = False) -> SweepResult:
     """A grid or seeded Monte-Carlo study over parameters, run in parallel, as ``cosim sweep`` runs it.
 
     Swept names: ``plant.NAME``, ``controller.NAME``, ``nominal.NAME`` (a plant parameter or constant input, a
@@ -271,7 +272,8 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
         The base run of every point, as for :func:`cosim.simulate` (``controller`` a preset or a ``.py`` file:
         the points run in worker processes).
     workers : int, optional
-        Local worker processes (default: one per core).
+        Local worker processes (default: one per core). ``0`` runs the points in this process, one after the
+        other: no worker to start, but a crash of an FMU's native code ends the sweep (no ``timeout_s`` then).
     scheduler : str, optional
         Address of a Dask scheduler instead of local workers.
     keep_timeseries : bool
@@ -287,6 +289,10 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
     run_options : mapping, optional
         Further fields of every point's run (:class:`cosim.master.runner.RunConfig`, e.g. ``{"isolate": True}``);
         they override the arguments above.
+    plot : bool
+        Draw ``sweep_contour_error_mean_mm.png``.
+    parquet : bool
+        Write ``sweep.parquet`` beside ``sweep.csv`` (needs pyarrow).
 
     Returns
     -------
@@ -303,8 +309,8 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
 
     if grid and random:
         raise ConfigError("give grid={name: values} or random={name: distribution}, not both")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"workers must be at least 1, got {workers}")
+    if workers is not None and workers < 0:
+        raise ConfigError(f"workers must be 0 (in this process) or more, got {workers}")
     if max_points is not None and max_points < 1:
         raise ConfigError(f"max_points must be at least 1, got {max_points}")
     fields = dict(fmu=fmu, plant=plant, controller=controller, controller_params=controller_params,
@@ -320,7 +326,7 @@ def sweep(*, grid: Mapping[str, Sequence[Any] | str] | Sequence[str] | None = No
                  else list(random or ()))
         points = monte_carlo_points([parse_distribution(text) for text in texts], samples, seed, max_points)
     rows = run_sweep(base, points, Path(out), workers=workers, scheduler=scheduler, keep_timeseries=keep_timeseries,
-                     progress=progress, timeout_s=timeout_s)
+                     progress=progress, timeout_s=timeout_s, plot=plot, parquet=parquet)
     return SweepResult(rows=rows, out=Path(out))
 
 

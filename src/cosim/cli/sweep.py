@@ -15,8 +15,9 @@ def _description() -> str:
     import cosim.studies.sweep
 
     return cosim.studies.sweep.__doc__ + ("\nResults go to OUT (default results/sweep/): sweep.csv (one row per\n"
-                                          "point, with its status and error), sweep.parquet where pyarrow is\n"
-                                          "installed, and the plot sweep_contour_error_mean_mm.png.\n")
+                                          "point, with its status and error), the plot\n"
+                                          "sweep_contour_error_mean_mm.png (--no-plot: none), and sweep.parquet\n"
+                                          "with --parquet.\n")
 
 
 def register_cli(subparsers) -> None:
@@ -42,16 +43,19 @@ def register_cli(subparsers) -> None:
                    help="a Monte-Carlo parameter: NAME=uniform:a:b or NAME=normal:mean:std (repeatable)")
     p.add_argument("--samples", type=int, default=64, help="Monte-Carlo sample count (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed (default %(default)s)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 0: the points run in "
+                                               "this process, where a crashing FMU ends the sweep)")
     p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:port) instead of local workers")
     p.add_argument("--keep-timeseries", action="store_true",
                    help="write every run's time series (OUT/runs/NNNNN/timeseries.csv)")
     p.add_argument("--timeout", type=float, dest="timeout_s", metavar="SECONDS",
                    help="end a point that runs longer than SECONDS (its worker process is killed; recorded as "
                         "timed out)")
+    p.add_argument("--no-plot", action="store_false", dest="plot", help="do not draw the sweep's plot")
+    p.add_argument("--parquet", action="store_true", help="also write sweep.parquet (needs pyarrow)")
     p.add_argument("--max-points", type=int, metavar="N", help="allow a sweep of more than 100000 points (up to N)")
     p.add_argument("--out", type=Path, default=Path("results/sweep"), metavar="OUT",
-                   help="result folder: sweep.csv, sweep.parquet, the plot, runs/ (default %(default)s)")
+                   help="result folder: sweep.csv, the plot, runs/ (default %(default)s)")
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -72,13 +76,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError("give --grid or --random, not both")
     if args.max_points is not None and args.max_points < 1:
         raise ConfigError(f"--max-points must be at least 1, got {args.max_points}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be 0 (in this process) or more, got {args.workers}")
     t0 = time.perf_counter()
     table = sweep(grid=args.grid, random=args.random, samples=args.samples, seed=args.seed,
                   max_points=args.max_points, workers=args.workers, scheduler=args.scheduler,
                   keep_timeseries=args.keep_timeseries, timeout_s=args.timeout_s, out=args.out, progress=True,
-                  run_options=fields)
+                  run_options=fields, plot=args.plot, parquet=args.parquet)
     wall = time.perf_counter() - t0
     rows, failed = table.rows, table.failed
     print(f"{len(rows)} runs in {wall:.1f} s ({len(rows) / wall:.2f} runs/s), {len(failed)} failed -> "

@@ -178,29 +178,44 @@ class FmuSlave(Plant):
         if block.dtype != np.float64 or not block.flags.c_contiguous:
             raise ValueError("the record block must be a C-contiguous float64 array")
         self._block = block  # keep it alive while its address is in use
-        row_bytes = block.strides[0]
-        in_base = block.ctypes.data + input_column * 8
-        rows = range(block.shape[0])
-        in_rows = [ctypes.c_void_p(in_base + row * row_bytes) for row in rows]
+        self._binding = (input_column, output_column)
         instance = self._instance
         real = self._real_columns
         if real != list(range(len(real))):  # Real outputs after others: every output read by type
             real = []
-        out_base = block.ctypes.data + output_column * 8
-        out_rows = [ctypes.c_void_p(out_base + row * row_bytes) for row in rows]
         others = [k for k in range(len(self._outputs)) if k not in real]
         extras = instance.extra_outputs([self._outputs[k] for k in others], [output_column + k for k in others])
         self._extras = extras
         if not real:
             self._vr_out = (ctypes.c_uint * 0)()
-        self.write_inputs, self.read_outputs = instance.io(self._vr_in, self._vr_out, in_rows, out_rows, extras,
-                                                           block)
+        # The Python hot path's calls are made at the first call from Python: a run on the compiled loop needs none
+        # of their per-row pointers (4096 ctypes objects each).
+        self.__dict__.pop("write_inputs", None)
+        self.__dict__.pop("read_outputs", None)
+
+    def _python_io(self) -> None:
+        """``write_inputs`` and ``read_outputs`` on prebuilt pointers to every row of the bound block."""
+        block, (input_column, output_column) = self._block, self._binding
+        row_bytes = block.strides[0]
+        in_base = block.ctypes.data + input_column * 8
+        out_base = block.ctypes.data + output_column * 8
+        rows = range(block.shape[0])
+        in_rows = [ctypes.c_void_p(in_base + row * row_bytes) for row in rows]
+        out_rows = [ctypes.c_void_p(out_base + row * row_bytes) for row in rows]
+        self.write_inputs, self.read_outputs = self._instance.io(self._vr_in, self._vr_out, in_rows, out_rows,
+                                                                 self._extras, block)
 
     def write_inputs(self, row: int) -> None:
-        raise RuntimeError("FmuSlave.bind() must be called before write_inputs()")
+        if "_binding" not in self.__dict__:
+            raise RuntimeError("FmuSlave.bind() must be called before write_inputs()")
+        self._python_io()
+        self.write_inputs(row)
 
     def read_outputs(self, row: int) -> None:
-        raise RuntimeError("FmuSlave.bind() must be called before read_outputs()")
+        if "_binding" not in self.__dict__:
+            raise RuntimeError("FmuSlave.bind() must be called before read_outputs()")
+        self._python_io()
+        self.read_outputs(row)
 
     def do_step(self, t_s: float, step_s: float) -> None:
         raise RuntimeError("FmuSlave.start() must be called before do_step()")

@@ -10,6 +10,7 @@ unless a plant file or ``--nominal`` states them.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -40,7 +41,16 @@ def bundled_nominal(path: Path, parameter: Mapping[str, Any]) -> NominalPlant:
     ConfigError
         A malformed description (unknown key, bad number, ``when`` naming no parameter).
     """
-    source = PlantSource(Path(path))
-    _kind, nominal = read_nominal(source, source.table(source.data, "nominal"))
-    groups = read_mechanics(source, source.data.get("mechanics", {}))
+    path = Path(path)
+    stat = path.stat()
+    nominal, groups = _read_description(path, stat.st_mtime_ns, stat.st_size)
     return with_mechanics(nominal, mechanics_for(groups, parameter, str(path)))
+
+
+@functools.lru_cache(maxsize=8)
+def _read_description(path: Path, mtime_ns: int, size: int) -> tuple[NominalPlant, tuple]:
+    """``[nominal]`` and the ``[mechanics]`` groups of ``path``, read once per version of the file (every point of a
+    sweep runs with them)."""
+    source = PlantSource(path)
+    _kind, nominal = read_nominal(source, source.table(source.data, "nominal"))
+    return nominal, tuple(read_mechanics(source, source.data.get("mechanics", {})))

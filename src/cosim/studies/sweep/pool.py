@@ -22,13 +22,22 @@ METRICS = ("tracking_error_mean_mm", "tracking_error_max_mm", "contour_error_mea
 
 def _run_point(job: tuple[int, dict[str, Any], "RunConfig"]) -> dict[str, Any]:
     """Run one point in a worker; never raises (a failure is a row with status failed)."""
+    return _point(job)[0]
+
+
+def _point(job: tuple[int, dict[str, Any], "RunConfig"], cache=None) -> tuple[dict[str, Any], bool]:
+    """The row of one point run with the worker's :func:`~cosim.master.runner.worker_cache` (or ``cache``), and
+    whether Ctrl-C or SIGTERM stopped its run; never raises."""
+    from cosim.master import termination
     from cosim.master.runner import run, worker_cache
 
     index, values, config = job
     row: dict[str, Any] = {"index": index, **values}
+    interrupted = False
     t0 = time.perf_counter()
     try:
-        report = run(config, cache=worker_cache())
+        report = run(config, cache=worker_cache() if cache is None else cache)
+        interrupted = getattr(report.outcome.error, "exit_code", None) == termination.interrupted_exit_code()
         summary = report.summary
         row["status"] = summary["status"]
         row["error"] = summary.get("error") or ""
@@ -43,7 +52,7 @@ def _run_point(job: tuple[int, dict[str, Any], "RunConfig"]) -> dict[str, Any]:
     except Exception as exc:  # a sweep records a bug in one point and goes on
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     row["run_wall_s"] = time.perf_counter() - t0
-    return row
+    return row, interrupted
 
 
 def run_points(jobs: list[tuple[int, dict[str, Any], "RunConfig"]], workers: int | None = None,
@@ -53,7 +62,10 @@ def run_points(jobs: list[tuple[int, dict[str, Any], "RunConfig"]], workers: int
 
     Locally every point runs in a worker process: a point that crashes its worker (a segmentation fault, a
     SIGKILL) or runs longer than ``timeout_s`` [s] (its worker is killed) is a failed row, a new worker
-    takes the place of the lost one, and the sweep goes on. ``on_row`` sees each row as it finishes.
+    takes the place of the lost one, and the sweep goes on. With ``workers=0`` the points run in this process
+    instead, one after the other: no worker to start, but a crash of an FMU's native code then ends the sweep
+    (the rows finished before it are in ``sweep.csv``) and ``timeout_s`` cannot be kept (refused). ``on_row``
+    sees each row as it finishes.
     """
     rows: list[dict[str, Any]] = []
     bar = _Progress(len(jobs), enabled=progress)  # the same display as every other long command
@@ -67,12 +79,32 @@ def run_points(jobs: list[tuple[int, dict[str, Any], "RunConfig"]], workers: int
     try:
         if scheduler is not None:
             _run_on_dask(jobs, scheduler, finished)
+        elif workers == 0:
+            if timeout_s is not None:
+                raise ConfigError("--timeout needs worker processes (a point that runs too long is ended by killing "
+                                  "its worker): give --workers 1 or more, not 0")
+            _run_in_process(jobs, finished)
         else:
             _preload()  # forked workers inherit the imports instead of each paying for them
-            _LocalPool(workers or os.cpu_count() or 1, timeout_s).run(jobs, finished)
+            _LocalPool(workers if workers is not None else os.cpu_count() or 1, timeout_s).run(jobs, finished)
     finally:
         bar.close()
     return sorted(rows, key=lambda r: r["index"])
+
+
+def _run_in_process(jobs, finished) -> None:
+    """Every point in this process, in order, sharing one plant cache that is closed at the end."""
+    from cosim.master.runner import PlantCache
+
+    cache = PlantCache()
+    try:
+        for job in jobs:
+            row, interrupted = _point(job, cache)
+            finished(row)
+            if interrupted:  # the run kept its rows; the sweep stops as it would between points
+                raise KeyboardInterrupt
+    finally:
+        cache.close()
 
 
 _ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx|inproc)://)?\[?[\w.:-]+\]?:\d{1,5}$")

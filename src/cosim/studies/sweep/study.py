@@ -20,8 +20,9 @@ if TYPE_CHECKING:
 
 def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: int | None = None,
           scheduler: str | None = None, keep_timeseries: bool = False, progress: bool = True,
-          timeout_s: float | None = None) -> list[dict[str, Any]]:
-    """Run ``points`` over ``base`` and write the table and plots into ``out``.
+          timeout_s: float | None = None, plot: bool = True, parquet: bool = False) -> list[dict[str, Any]]:
+    """Run ``points`` over ``base`` and write the table (``sweep.csv``; ``sweep.parquet`` with ``parquet``) and,
+    with ``plot``, the plot into ``out``.
 
     ``out`` is locked for the sweep (:class:`cosim.results.folder.ResultFolder`, in place): ``sweep.csv``
     grows as points finish, and ``summary.json`` says ``running`` until the sweep ends. ``timeout_s``
@@ -34,6 +35,11 @@ def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: i
         raise ConfigError("the sweep has no points: give --grid or --random with --samples")
     if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
         raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout_s!r}")
+    if parquet:
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ConfigError("--parquet needs pyarrow: pip install pyarrow (sweep.csv has the same table)") from None
     fmt = base.timeseries_format if keep_timeseries else "none"
     model = plant_model(base.plant) if base.plant is not None else None
     if scheduler is not None:  # a scheduler that is not there is found before the previous sweep is touched
@@ -67,8 +73,9 @@ def sweep(base: "RunConfig", points: list[dict[str, Any]], out: Path, workers: i
             raise
         else:
             state["status"] = "completed" if state["failed"] == 0 else "completed with failed points"
-            write_table(rows, out)
-            plot_sweep(rows, names, out, context=describe_base(base, names))
+            write_table(rows, out, parquet=parquet)
+            if plot:
+                plot_sweep(rows, names, out, context=describe_base(base, names))
         finally:
             table.close()
             if state["finished"] or state["status"] not in ("interrupted", "failed"):

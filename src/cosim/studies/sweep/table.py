@@ -10,6 +10,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from cosim.errors import ConfigError
+
 #: Units of the swept names, for the axis labels (a name not listed shows no unit).
 SWEPT_UNITS = {"feed": "m/s", "J_scale": "× nominal J", "B_scale": "× nominal B", "scenario": ""}
 _PARAMETER_UNITS = {"J": "kg m²", "B": "N m s/rad", "K": "N m/V", "d": "N m", "u": "V", "x0": "m", "y0": "m"}
@@ -51,8 +53,14 @@ class GrowingTable:
         self._fh.close()
 
 
-def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
-    """``sweep.csv`` (and ``sweep.parquet`` where pyarrow is installed)."""
+def write_table(rows: list[dict[str, Any]], out: Path, parquet: bool = False) -> list[Path]:
+    """``sweep.csv``, and with ``parquet`` ``sweep.parquet`` too.
+
+    Raises
+    ------
+    ConfigError
+        ``parquet`` without pyarrow (``sweep.csv`` is written first).
+    """
     out.mkdir(parents=True, exist_ok=True)
     columns: list[str] = []
     for row in rows:
@@ -66,11 +74,13 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
             writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in columns})
     os.replace(temporary, path)  # the growing table stays whole until the sorted one replaces it
     written = [path]
+    if not parquet:
+        return written
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        return written
+        raise ConfigError(f"--parquet needs pyarrow (pip install pyarrow); {path} has the same table") from None
     table = pa.table({k: [r.get(k) for r in rows] for k in columns})
     pq.write_table(table, out / "sweep.parquet")
     return written + [out / "sweep.parquet"]
