@@ -234,8 +234,10 @@ class ResultFolder:
             os.close(fd)
         self._lock_fd = fd
         try:
-            os.ftruncate(fd, 0)
-            os.write(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
+            note = f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode()
+            # written, then cut to its length: on ext4 a truncation to 0 makes the close flush (~4 ms per run)
+            os.pwrite(fd, note, 0)
+            os.ftruncate(fd, len(note))
         except OSError as exc:  # a full disk: the lock holds all the same, only its note of the holder is lost
             if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
                 self.release()
