@@ -83,3 +83,28 @@ def test_isolated_sweep_gives_the_in_process_results(tmp_path):
                            progress=False)
     assert [r["status"] for r in isolated] == ["completed", "completed"]
     assert [r["contour_error_mean_mm"] for r in isolated] == [r["contour_error_mean_mm"] for r in direct]
+
+
+def test_a_sweep_in_this_process_gives_the_worker_rows(tmp_path):
+    """--workers 0: no worker process; the same rows (a failed point still a row), the table without extras."""
+    points = [{"J_scale": 1.0}, {"plant.no_such_parameter": 1.0}, {"J_scale": 1.3}]
+    here = sweep.sweep(BASE, points, tmp_path / "here", workers=0, progress=False, plot=False)
+    worker = sweep.sweep(BASE, points, tmp_path / "worker", workers=1, progress=False, plot=False)
+    assert [r["status"] for r in here] == ["completed", "failed", "completed"]
+    for a, b in zip(here, worker):
+        assert {k: v for k, v in a.items() if k not in ("run_wall_s", "wall_time_s")} == \
+            {k: v for k, v in b.items() if k not in ("run_wall_s", "wall_time_s")}
+    assert not list((tmp_path / "here").glob("*.png")) and not (tmp_path / "here" / "sweep.parquet").exists()
+    with pytest.raises(ConfigError, match="--timeout needs worker processes"):
+        sweep.sweep(BASE, points, tmp_path / "timeout", workers=0, timeout_s=10.0, progress=False)
+
+
+def test_cli_sweep_draws_and_writes_only_what_is_asked(tmp_path):
+    args = ["sweep", "--fmu", str(FMU), "--trajectory", BASE.trajectory, "--stop-time", "0.1", "--grid",
+            "J_scale=1.0,1.3", "--workers", "0"]
+    assert main([*args, "--no-plot", "--out", str(tmp_path / "bare")]) == 0
+    assert not list((tmp_path / "bare").glob("*.png")) and not (tmp_path / "bare" / "sweep.parquet").exists()
+    pytest.importorskip("pyarrow")
+    assert main([*args, "--parquet", "--out", str(tmp_path / "full")]) == 0
+    assert (tmp_path / "full" / "sweep.parquet").is_file()
+    assert (tmp_path / "full" / "sweep_contour_error_mean_mm.png").is_file()
