@@ -1,4 +1,4 @@
-"""Every figure of issue 18's target table, measured side by side in one run on the bundled FMU.
+"""Every figure of the target tables of issues 18 and 27, measured side by side in one run on the bundled FMU.
 
 Each row is a ratio of two measurements made next to each other (interleaved, repeated; the median
 of the paired ratios is printed), so that the load of a shared machine moves both alike. The load
@@ -23,8 +23,9 @@ Rows:
    npy recording, compiled loop over the Python loop (``COSIM_NATIVE=0``) in the same process;
 7. a mapped plant file over the same ``xytable.fmu`` (every X signal through a conversion, so that it runs as
    a :class:`~cosim.plants.mapped.MappedPlant`), ``ccc_dob``, npy, marginal per step, over ``--fmu``;
-8. a whole sweep of canonical-circle points (``--workers 1``, summary only): its wall time per point, from the
-   call to its return, over the same steps at fmpy's marginal per-step cost.
+8. a whole sweep of canonical-circle points (``--workers 1``, summary only, with its plot): its wall time per
+   point, from the call to its return (worker start, plot and table included), over the same steps at fmpy's
+   marginal per-step cost.
 
 ``--rows 1,6`` measures only the rows named (``--rows 6 --short 20000 --long 80000`` is a quick 2dof figure).
 """
@@ -227,7 +228,7 @@ def marginal_rows(args, span: int) -> None:
     print(f"  1. ccc_dob, npy / fmpy simulate_fmu : {paired(npy):.2f}  "
           f"({statistics.median(a for a, _ in npy) * 1e6:.2f} us/step)   target <= 0.5")
     print(f"  2. ccc_dob, CSV / fmpy simulate_fmu : {paired(csv):.2f}  "
-          f"({statistics.median(a for a, _ in csv) * 1e6:.2f} us/step)   target <= 1.0")
+          f"({statistics.median(a for a, _ in csv) * 1e6:.2f} us/step)   target <= 0.35 (issue 27)")
 
 
 def whole_process_row(args) -> None:
@@ -239,7 +240,7 @@ def whole_process_row(args) -> None:
         whole = [(process_s(cosim_command + [f"{out}/{k}"]), process_s(fmpy_command)) for k in range(args.processes)]
     print(f"\nwhole process, canonical circle ({CIRCLE_STEPS + 1} rows), median of {args.processes} pairs "
           f"(cosim {statistics.median(a for a, _ in whole):.3f} s, script {statistics.median(b for _, b in whole):.3f} s)")
-    print(f"  3. cosim run --no-plot / simulate_fmu script : {paired(whole):.2f}   target <= 2.0")
+    print(f"  3. cosim run --no-plot / simulate_fmu script : {paired(whole):.2f}   target <= 1.3 (issue 27)")
 
 
 def sweep_row(args) -> None:
