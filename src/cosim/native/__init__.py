@@ -8,18 +8,15 @@ cosim runs its Python code instead, with the same results. See ``docs/fast-path.
 
 from __future__ import annotations
 
-import ast
 import ctypes
 import functools
 import hashlib
-import inspect
 import logging
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
-import textwrap
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -107,6 +104,10 @@ def _load(path: Path) -> ctypes.CDLL:
 
 
 def _code_without_docstrings(function: Callable) -> str:
+    import ast
+    import inspect
+    import textwrap
+
     tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
@@ -131,6 +132,8 @@ def transcription_current(label: str, functions: tuple[Callable, ...], expected:
 
     A positive answer is remembered in :func:`cache_dir` under a hash of the functions' source files.
     """
+    import inspect
+
     try:
         files = sorted({inspect.getsourcefile(f) for f in functions})
         key = hashlib.sha256(b"".join(open(name, "rb").read() for name in files) + label.encode()
