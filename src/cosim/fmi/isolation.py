@@ -630,8 +630,9 @@ def _serve(fd: int, slave: Plant, close: Callable[[], None], buffer: np.ndarray,
                 slave.read_outputs(0)
             elif kind == _LOOP:
                 loop = _ChildLoop(slave, *pickle.loads(payload))
-                if loop.native is None:
+                if loop.native is None:  # back to the per-step buffer the parent writes
                     loop = None
+                    slave.bind(buffer, 0, n_inputs)
                     _send(fd, _OK, _NOT_COMPILED)
                     continue
             elif kind == _CHUNK:
