@@ -386,3 +386,38 @@ def test_a_crash_of_one_instance_of_an_isolated_plant_file_keeps_the_rows_before
     kept, reference = (np.load(tmp_path / name / "timeseries.npy") for name in ("crash", "healthy"))
     assert kept.shape[0] == 201  # the rows up to the one whose step crashed, as in process
     np.testing.assert_array_equal(kept, reference[:201])
+
+
+def python_only_plant(path: str):
+    """A plant file's plant for an isolated child, without a compiled loop (as after a changed fingerprint)."""
+    from cosim.plants.plantfile.description import plant_in_child
+
+    plant, close = plant_in_child(path, {})
+    plant.compiled_loop = lambda *args, **kwargs: None
+    return plant, close
+
+
+def test_an_isolated_plant_without_a_compiled_loop_steps_per_request_with_the_same_results(tmp_path):
+    import functools
+
+    from cosim.control.nominal import NominalPlant
+    from cosim.fmi.isolation import IsolatedPlant
+    from cosim.plants.plantfile import load_plant_file
+    from cosim.trajectories import canonical_circle
+
+    path = xytable_plant(tmp_path, "connected")
+    runs = []
+    for isolated in (False, True):
+        with load_plant_file(path) as description:
+            plant = description.build_plant()
+            if isolated:
+                plant = IsolatedPlant.of_plant(functools.partial(python_only_plant, str(path)), plant.input_names,
+                                               plant.output_names, path, "connected", plant.describe(), native=True)
+            keep = Keep()
+            master = Master(plant, 1e-3, 0.2, make_controller("ccc", 1e-3, NominalPlant.canonical()),
+                            canonical_circle(), observers=[keep])
+            outcome = master.run({})
+            assert outcome.error is None
+            runs.append((master.loop, np.vstack(keep.parts)))
+    assert [loop for loop, _ in runs] == ["compiled", "python"]
+    np.testing.assert_array_equal(runs[1][1], runs[0][1])
