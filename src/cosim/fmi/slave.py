@@ -193,9 +193,13 @@ class FmuSlave(Plant):
         # of their per-row pointers (4096 ctypes objects each).
         self.__dict__.pop("write_inputs", None)
         self.__dict__.pop("read_outputs", None)
+        self.__dict__.pop("_io", None)
 
-    def _python_io(self) -> None:
-        """``write_inputs`` and ``read_outputs`` on prebuilt pointers to every row of the bound block."""
+    def _python_io(self) -> tuple[Any, Any]:
+        """``write_inputs`` and ``read_outputs`` on prebuilt pointers to every row of the bound block (built once
+        per bind, also for a caller that kept the class's bound methods)."""
+        if "_io" in self.__dict__:
+            return self._io
         block, (input_column, output_column) = self._block, self._binding
         row_bytes = block.strides[0]
         in_base = block.ctypes.data + input_column * 8
@@ -203,20 +207,19 @@ class FmuSlave(Plant):
         rows = range(block.shape[0])
         in_rows = [ctypes.c_void_p(in_base + row * row_bytes) for row in rows]
         out_rows = [ctypes.c_void_p(out_base + row * row_bytes) for row in rows]
-        self.write_inputs, self.read_outputs = self._instance.io(self._vr_in, self._vr_out, in_rows, out_rows,
-                                                                 self._extras, block)
+        self._io = self._instance.io(self._vr_in, self._vr_out, in_rows, out_rows, self._extras, block)
+        self.write_inputs, self.read_outputs = self._io
+        return self._io
 
     def write_inputs(self, row: int) -> None:
         if "_binding" not in self.__dict__:
             raise RuntimeError("FmuSlave.bind() must be called before write_inputs()")
-        self._python_io()
-        self.write_inputs(row)
+        self._python_io()[0](row)
 
     def read_outputs(self, row: int) -> None:
         if "_binding" not in self.__dict__:
             raise RuntimeError("FmuSlave.bind() must be called before read_outputs()")
-        self._python_io()
-        self.read_outputs(row)
+        self._python_io()[1](row)
 
     def do_step(self, t_s: float, step_s: float) -> None:
         raise RuntimeError("FmuSlave.start() must be called before do_step()")
