@@ -9,21 +9,15 @@ requires identical results.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import functools
-import hashlib
-import inspect
-import logging
 import math
-import textwrap
 
 from cosim.control.controller import Controller, Measurement
 
 from . import _blocks, presets
 from .presets import CrossCoupled, CrossCoupledDob, PositionLoop, TwoDof
 
-log = logging.getLogger("cosim.controllers")
 
 #: The Python code that each compiled preset transcribes (what runs per sample).
 TRANSCRIBED = {
@@ -143,53 +137,23 @@ def _filter(dob) -> ObserverFilter:
     return ObserverFilter(f, q, a, 1.0 / (1.0 - q[0]))
 
 
-def _code_without_docstrings(function) -> str:
-    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and body
-                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree, annotate_fields=False)
-
-
 @functools.lru_cache(maxsize=None)
 def fingerprint(preset: str) -> str:
     """A hash of the syntax of the Python code the compiled ``preset`` transcribes (comments and docstrings
     left out)."""
-    text = "\n".join(_code_without_docstrings(f) for f in TRANSCRIBED[preset])
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    from cosim import native
+
+    return native.code_fingerprint(TRANSCRIBED[preset])
 
 
 @functools.lru_cache(maxsize=None)
 def transcription_current(preset: str) -> bool:
-    """Whether fast_loop.c transcribes the present Python code of ``preset``.
-
-    Parsing the code costs about 30 ms, so a positive answer is remembered in the native cache folder
-    under a hash of the preset files' bytes.
-    """
+    """Whether fast_loop.c transcribes the present Python code of ``preset``
+    (:func:`cosim.native.transcription_current`: a positive answer is remembered in the native cache folder)."""
     from cosim import native
 
-    try:
-        files = b"".join(open(module.__file__, "rb").read() for module in (presets, _blocks))
-        key = hashlib.sha256(files + preset.encode() + TRANSCRIBED_FINGERPRINTS[preset].encode()).hexdigest()[:20]
-        marker = native.cache_dir() / f"transcribed-{key}"
-        if marker.is_file():
-            return True
-        current = fingerprint(preset) == TRANSCRIBED_FINGERPRINTS[preset]
-        if current:
-            try:
-                marker.parent.mkdir(parents=True, exist_ok=True)
-                marker.touch()
-            except OSError:
-                pass
-    except (OSError, TypeError):  # no source to read (a frozen install): trust nothing
-        current = False
-    if not current:
-        log.debug("the Python code of preset %s differs from its compiled transcription; it runs in Python",
-                  preset)
-    return current
+    return native.transcription_current(f"preset {preset}", tuple(TRANSCRIBED[preset]),
+                                        TRANSCRIBED_FINGERPRINTS[preset])
 
 
 def compiled_form(controller: Controller | None) -> CompiledForm | None:
