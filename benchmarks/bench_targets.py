@@ -12,7 +12,8 @@ Rows:
 1. marginal cost per step of ``cosim`` ``ccc_dob`` on the canonical circle with binary (npy)
    recording, over fmpy's open-loop ``simulate_fmu`` recording the plant's outputs every step:
    ``(t(long) - t(short)) / (long - short)`` for both (start-up and imports cancel);
-2. the same with CSV recording;
+2. the same with CSV recording; also with the CSV formatted and written by the master thread alone
+   (``background=False``: what a machine without a free core gets);
 3. a whole process: ``cosim run --no-plot`` of the canonical circle against a script running
    ``simulate_fmu`` on the same steps (both fresh interpreters, bytecode caching on);
 4. a sweep (one worker, summary only) per canonical-circle point (the median of the points' own
@@ -51,8 +52,13 @@ MAPPED_PLANT = ROOT / "benchmarks" / "xytable_mapped.toml"
 
 
 def cosim_run_s(steps: int, timeseries: str, isolate: bool = False, controller: str = "ccc_dob",
-                native_on: bool = True, plant: Path | None = None) -> float:
+                native_on: bool = True, plant: Path | None = None, csv_thread: bool = True) -> float:
     from cosim.master.runner import RunConfig, run
+    from cosim.results.recorders import CsvRecorder
+
+    init = CsvRecorder.__init__
+    if not csv_thread:
+        CsvRecorder.__init__ = lambda self, path, background=None, **kw: init(self, path, False, **kw)
 
     saved = os.environ.get("COSIM_NATIVE")
     os.environ["COSIM_NATIVE"] = "1" if native_on else "0"
@@ -67,6 +73,7 @@ def cosim_run_s(steps: int, timeseries: str, isolate: bool = False, controller: 
         assert report.outcome.completed, report.outcome.error
         assert report.summary["loop"] == ("compiled" if native_on else "python"), report.summary["loop"]
     finally:
+        CsvRecorder.__init__ = init
         if saved is None:
             os.environ.pop("COSIM_NATIVE", None)
         else:
@@ -214,14 +221,17 @@ def whole_sweep_row(args, span: int) -> None:
 
 
 def marginal_rows(args, span: int) -> None:
-    npy, csv, fm = [], [], []
+    npy, csv, csv_alone, fm = [], [], [], []
     for _ in range(args.repeat):
         fmpy_m = (fmpy_simulate_s(args.long) - fmpy_simulate_s(args.short)) / span
         npy_m = (cosim_run_s(args.long, "npy") - cosim_run_s(args.short, "npy")) / span
         csv_m = (cosim_run_s(args.long, "csv") - cosim_run_s(args.short, "csv")) / span
+        alone_m = (cosim_run_s(args.long, "csv", csv_thread=False)
+                   - cosim_run_s(args.short, "csv", csv_thread=False)) / span
         fm.append(fmpy_m)
         npy.append((npy_m, fmpy_m))
         csv.append((csv_m, fmpy_m))
+        csv_alone.append((alone_m, fmpy_m))
     fmpy_us = statistics.median(fm) * 1e6
     print(f"\nmarginal per step, {args.short}-{args.long} steps, {args.repeat} interleaved repeats "
           f"(fmpy simulate_fmu open loop {fmpy_us:.2f} us/step)")
@@ -229,6 +239,8 @@ def marginal_rows(args, span: int) -> None:
           f"({statistics.median(a for a, _ in npy) * 1e6:.2f} us/step)   target <= 0.5")
     print(f"  2. ccc_dob, CSV / fmpy simulate_fmu : {paired(csv):.2f}  "
           f"({statistics.median(a for a, _ in csv) * 1e6:.2f} us/step)   target <= 0.35 (issue 27)")
+    print(f"  2. ccc_dob, CSV in the master thread alone / fmpy : {paired(csv_alone):.2f}  "
+          f"({statistics.median(a for a, _ in csv_alone) * 1e6:.2f} us/step)   (no free core)")
 
 
 def whole_process_row(args) -> None:

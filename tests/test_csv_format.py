@@ -3,6 +3,9 @@ to the same floats."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -44,3 +47,51 @@ def test_csv_text_reads_back_to_the_same_floats(monkeypatch):
         back = np.array([[float(v) for v in line.split(",")] for line in text.splitlines()])
         np.testing.assert_array_equal(back, block)
         assert (np.signbit(back) == np.signbit(block)).all()
+
+
+def _every_kind_of_double() -> np.ndarray:
+    rng = np.random.default_rng(27)
+    n = 300_000
+    bits = rng.integers(0, 2**63, n, dtype=np.uint64) | (rng.integers(0, 2, n, dtype=np.uint64) << np.uint64(63))
+    random_bits = bits.view(np.float64)
+    decades = 10.0 ** np.arange(-323, 309)
+    edges = np.concatenate([decades, np.nextafter(decades, 0), np.nextafter(decades, np.inf)])
+    halves = np.arange(1, 50_000) * 0.5  # exact ties of the 17th digit and beyond
+    powers_of_two = 2.0 ** np.arange(-1074, 1024)  # subnormals to the largest
+    big_integers = (2.0**53 + np.arange(2000)) * 16.0  # integers beyond 1e17 whose 17 digits round
+    values = np.concatenate([random_bits, edges, -edges, halves, powers_of_two, big_integers])
+    values = values[np.isfinite(values)]
+    return values[: values.size // 10 * 10].reshape(-1, 10)
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
+def test_native_formatting_of_every_kind_of_double_is_python_percent_17g():
+    block = _every_kind_of_double()
+    assert csv_format.format_rows(block) == _python_text(block)
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
+def test_a_formatter_reused_for_a_smaller_block_writes_only_that_block():
+    formatter = csv_format.RowFormatter()
+    big = _values()
+    small = np.array([[0.1, -2.5e-7, 1e300], [np.nan, -0.0, 123456789.0]])
+    assert bytes(formatter.format(big)) == _python_text(big)
+    assert bytes(formatter.format(small)) == _python_text(small)
+
+
+def test_the_power_of_ten_table_holds_each_power_rounded_down_to_128_bits():
+    header = (Path(native.__file__).parent / "pow10_table.h").read_text()
+    numbers = {name: [int(v.rstrip("ULL"), 0) for v in re.findall(r"-?0x[0-9a-f]+ULL|-?\d+", body)]
+               for name, body in re.findall(r"static const \w+(?: \w+)* (POW10_\w+)\[\] = \{(.*?)\};", header, re.S)}
+    low, high = (int(v) for v in re.findall(r"#define POW10_M(?:IN|AX) \((-?\d+)\)", header))
+    assert low <= 16 - 308 - 1 and high >= 16 + 324 + 1  # every decimal exponent of a double, and one each side
+    for i, p in enumerate(range(low, high + 1)):
+        significand = (numbers["POW10_HIGH"][i] << 64) | numbers["POW10_LOW"][i]
+        shift = numbers["POW10_SHIFT"][i]
+        assert 2**127 <= significand < 2**128
+        # significand * 2^shift <= 10^p < (significand + 1) * 2^shift, in exact integers
+        left, right = (10**p, 1) if p >= 0 else (1, 10**-p)
+        if shift >= 0:
+            assert significand * 2**shift * right <= left < (significand + 1) * 2**shift * right
+        else:
+            assert significand * right <= left * 2**-shift < (significand + 1) * right

@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 log = logging.getLogger("cosim.native")
 
 SOURCES = ("fast_loop.c", "csv_format.c", "fmi3_adapter.c")
-HEADERS = ("cosim_native.h",)
+HEADERS = ("cosim_native.h", "pow10_table.h")
 FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off", "-fno-fast-math",
          "-Wall")
 

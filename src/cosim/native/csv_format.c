@@ -2,82 +2,104 @@
  * to the same double), non-finite values spelled as Python spells them (nan, inf, -inf), so the C and
  * the Python formatting write the same bytes.
  *
- * glibc's "%.17g" costs about 0.5 us per value. Most values of a run lie between 1e-11 and 1e16,
- * where the 17 digits come from one multiplication by an exact power of ten in 64-bit-mantissa
- * (x87 extended) arithmetic: the product's rounding error is below 1/256 of a unit of the last
- * digit, so its correctly rounded integer is certain unless the fraction lies near one half. Those
- * rare cases, and every other range or platform, go to snprintf. */
-#include <float.h>
+ * glibc's "%.17g" costs about 0.5 us per value. Here the 17 digits of v = m 2^q come from one
+ * multiplication of m by a 128-bit significand of 10^(16-k) (pow10_table.h, rounded down): the
+ * product is short of the exact one by less than two units of its 128-bit top, so its correctly
+ * rounded integer is certain unless the fraction lies within that of one half. Those rare cases,
+ * and compilers without 128-bit integers or on big-endian machines, go to snprintf. */
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "cosim_native.h"
+#include "pow10_table.h"
 
-/* Longest "%.17g" text: sign, 17 digits, point, "e-308" = 24 characters. */
-#define WIDEST_VALUE 32
+/* The longest "%.17g" text is 24 characters (sign, 17 digits, point, "e-308"); write_g's eight-byte
+ * stores reach at most 26 characters past the value's start. */
+#define WIDEST_WRITE 40
 
-#if LDBL_MANT_DIG >= 64
-#define FAST_DIGITS 1
-static const long double POW10[28] = {
-    1e0L, 1e1L, 1e2L, 1e3L, 1e4L, 1e5L, 1e6L, 1e7L, 1e8L, 1e9L, 1e10L, 1e11L, 1e12L, 1e13L,
-    1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L, 1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L};
+/* The fast path needs 128-bit integers, GCC's bit builtins and little-endian byte order. */
+#if defined(__SIZEOF_INT128__) && defined(__GNUC__) && defined(__BYTE_ORDER__) && \
+    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+#define FAST_TEXT 1
 #else
-#define FAST_DIGITS 0
+#define FAST_TEXT 0
 #endif
 
+#if FAST_TEXT
 static const char PAIRS[201] =
     "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
     "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
     "8081828384858687888990919293949596979899";
 
-/* The 17 significant digits of |v| and its decimal exponent X (v = d.dddd x 10^X); 0 if not certain. */
-static int seventeen_digits(double v, char digits[17], int *exponent)
+typedef unsigned __int128 u128;
+
+/* round(m 2^q 10^p) into *n, or 0 if the rounding is not certain. The product with the high half
+ * of 10^p's significand is short of the exact one by less than 2^53 units of its top (1/64 of a
+ * unit of n), which settles all but the fractions near one half; those take the low half too. */
+static int scaled_rounded(uint64_t m, int q, int p, uint64_t *n)
 {
-#if FAST_DIGITS
-    double a = fabs(v);
-    if (!(a >= 1e-11 && a < 1e16))
+    if (p < POW10_MIN || p > POW10_MAX)
         return 0;
-    int binary_exponent;
-    frexp(a, &binary_exponent); /* a = m 2^e, 0.5 <= m < 1: log10(a) in [(e-1) log10 2, e log10 2) */
-    int k = (int)floor((binary_exponent - 1) * 0.30102999566398120);  /* the true exponent, or one less */
-    int p = 16 - k;
-    if (p < 0 || p > 27)
+    int i = p - POW10_MIN;
+    int r = -(64 + q + POW10_SHIFT[i]); /* m 2^q 10^p = top 2^-r (+ the shortfall) */
+    if (r < 54 || r > 100)
         return 0;
-    long double scaled = (long double)a * POW10[p];
-    if (scaled < 1e16L) { /* the estimate of the exponent was one too large */
-        if (p == 27)
-            return 0;
-        k -= 1;
-        p += 1;
-        scaled = (long double)a * POW10[p];
-    } else if (scaled >= 1e17L) { /* one too small */
-        if (p == 0)
-            return 0;
+    u128 top = (u128)m * POW10_HIGH[i];
+    u128 half = (u128)1 << (r - 1);
+    u128 fraction = top & (((u128)1 << r) - 1);
+    if (fraction <= half && fraction + ((u128)1 << 53) + 2 > half) {
+        top += ((u128)m * POW10_LOW[i]) >> 64; /* now short by less than 2 units */
+        fraction = top & (((u128)1 << r) - 1);
+        if (fraction <= half && fraction + 2 > half)
+            return 0; /* within the error of a tie: let snprintf decide */
+    }
+    u128 whole = top >> r;
+    if (whole >= ((u128)1 << 63))
+        return 0;
+    *n = (uint64_t)whole + (fraction > half ? 1u : 0u);
+    return 1;
+}
+#endif
+
+/* The 17 significant digits of |v| (finite, non-zero) as an integer *n in [10^16, 10^17) and its
+ * decimal exponent X (v = d.dddd x 10^X); 0 if not certain. */
+static int seventeen_digits(double v, uint64_t *digits, int *exponent)
+{
+#if FAST_TEXT
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    int biased = (int)((bits >> 52) & 0x7ff);
+    uint64_t m = bits & ((1ULL << 52) - 1);
+    int q;
+    if (biased == 0) { /* subnormal: normalise m to 53 bits */
+        q = -1074;
+        while (m < (1ULL << 52)) {
+            m <<= 1;
+            q -= 1;
+        }
+    } else {
+        m |= 1ULL << 52;
+        q = biased - 1075;
+    }
+    /* 2^(q+52) <= |v| < 2^(q+53): k is floor(log10 |v|) or one less (78913 / 2^18 ~ log10 2) */
+    int k = ((q + 52) * 78913) >> 18;
+    uint64_t n;
+    if (!scaled_rounded(m, q, 16 - k, &n))
+        return 0;
+    if (n >= 100000000000000000ULL) { /* the exponent was one more, or rounding reached 10^17 */
         k += 1;
-        p -= 1;
-        scaled = (long double)a * POW10[p];
+        if (!scaled_rounded(m, q, 16 - k, &n))
+            return 0;
+        if (n >= 100000000000000000ULL) {
+            n /= 10;
+            k += 1;
+        }
     }
-    long double whole = floorl(scaled);
-    long double fraction = scaled - whole;
-    if (fabsl(fraction - 0.5L) < 1.0L / 64.0L)
-        return 0; /* too close to a tie to be sure: let snprintf decide */
-    unsigned long long n = (unsigned long long)whole + (fraction > 0.5L ? 1u : 0u);
-    if (n >= 100000000000000000ULL) { /* rounded up to 10^17 */
-        n /= 10;
-        k += 1;
-    }
-    /* nine digits and eight, each in 32-bit arithmetic, two at a time */
-    unsigned int high = (unsigned int)(n / 100000000u), low = (unsigned int)(n % 100000000u);
-    for (int i = 16; i > 8; i -= 2) {
-        memcpy(digits + i - 1, PAIRS + 2 * (low % 100u), 2);
-        low /= 100u;
-    }
-    for (int i = 8; i > 0; i -= 2) {
-        memcpy(digits + i - 1, PAIRS + 2 * (high % 100u), 2);
-        high /= 100u;
-    }
-    digits[0] = (char)('0' + high);
+    if (n < 10000000000000000ULL)
+        return 0; /* cannot happen for an estimate at most one too small; be safe */
+    *digits = n;
     *exponent = k;
     return 1;
 #else
@@ -88,21 +110,50 @@ static int seventeen_digits(double v, char digits[17], int *exponent)
 #endif
 }
 
-/* "%.17g" from the digits: fixed notation for -4 <= X < 17, else exponent notation, trailing zeros
- * (and a bare point) removed. */
-static char *write_g(char *p, int negative, const char digits[17], int x)
+#if FAST_TEXT
+/* The eight decimal digits of x < 10^8 as ASCII, the first digit in the lowest byte: the quotients
+ * by 10^4, 10^2 and 10 taken in parallel lanes of one 64-bit word (10486 / 2^20 and 103 / 2^10 are
+ * exact divisions by 100 and 10 below 10^4 and 10^2). */
+static uint64_t eight_digits(uint32_t x)
 {
-    int last = 16;
+    uint64_t v = (uint64_t)(x / 10000u) | ((uint64_t)(x % 10000u) << 32);
+    uint64_t q = ((v * 10486u) >> 20) & 0x0000007F0000007FULL;
+    v = q | ((v - q * 100u) << 16);
+    q = ((v * 103u) >> 10) & 0x000F000F000F000FULL;
+    v = q | ((v - q * 10u) << 8);
+    return v + 0x3030303030303030ULL;
+}
+
+static void store8(char *p, uint64_t word)
+{
+    memcpy(p, &word, 8);
+}
+
+/* "%.17g" of the digits n and exponent x: fixed notation for -4 <= x < 17, else exponent notation,
+ * trailing zeros (and a bare point) removed. The digits are stored eight at a time: what a store
+ * writes past the value's end is written over by what follows (p has WIDEST_WRITE characters). */
+static char *write_g(char *p, int negative, uint64_t n, int x)
+{
+    const uint64_t zeros = 0x3030303030303030ULL;
+    uint64_t rest = n % 10000000000000000ULL;
+    char first = (char)('0' + n / 10000000000000000ULL);
+    uint64_t w1 = eight_digits((uint32_t)(rest / 100000000u)), w2 = eight_digits((uint32_t)(rest % 100000000u));
+    int last = 0; /* the index of the last digit that is not a trailing zero */
+    if (w2 != zeros)
+        last = 16 - __builtin_clzll(w2 ^ zeros) / 8;
+    else if (w1 != zeros)
+        last = 8 - __builtin_clzll(w1 ^ zeros) / 8;
     if (negative)
         *p++ = '-';
     if (x < -4 || x >= 17) {
-        while (last > 0 && digits[last] == '0')
-            last--;
-        *p++ = digits[0];
+        p[0] = first;
         if (last > 0) {
-            *p++ = '.';
-            memcpy(p, digits + 1, (size_t)last);
-            p += last;
+            p[1] = '.';
+            store8(p + 2, w1);
+            store8(p + 10, w2);
+            p += last + 2;
+        } else {
+            p += 1;
         }
         *p++ = 'e';
         int e = x;
@@ -114,36 +165,41 @@ static char *write_g(char *p, int negative, const char digits[17], int x)
         }
         if (e >= 100)
             *p++ = (char)('0' + e / 100);
-        *p++ = (char)('0' + (e / 10) % 10);
-        *p++ = (char)('0' + e % 10);
-        return p;
+        memcpy(p, PAIRS + 2 * (e % 100), 2);
+        return p + 2;
     }
-    while (last > x && last > 0 && digits[last] == '0')
-        last--;
-    if (x >= 0) {
-        memcpy(p, digits, (size_t)x + 1);
-        p += x + 1;
-        if (last > x) {
-            *p++ = '.';
-            memcpy(p, digits + x + 1, (size_t)(last - x));
-            p += last - x;
-        }
+    if (x < 0) {
+        memcpy(p, "0.000", 5);
+        p += 1 - x;
+        p[0] = first;
+        store8(p + 1, w1);
+        store8(p + 9, w2);
+        return p + last + 1;
+    }
+    p[0] = first;
+    store8(p + 1, w1);
+    store8(p + 9, w2);
+    if (last <= x) /* a whole number */
+        return p + x + 1;
+    /* the point after digit x, the digits after it moved one place on */
+    if (x < 8) {
+        p[1 + x] = '.';
+        store8(p + 2 + x, w1 >> (8 * x));
+        store8(p + 10, w2);
+    } else if (x == 8) {
+        p[9] = '.';
+        store8(p + 10, w2);
     } else {
-        while (last > 0 && digits[last] == '0')
-            last--;
-        *p++ = '0';
-        *p++ = '.';
-        for (int i = 0; i < -x - 1; i++)
-            *p++ = '0';
-        memcpy(p, digits, (size_t)last + 1);
-        p += last + 1;
+        p[1 + x] = '.';
+        store8(p + 2 + x, w2 >> (8 * (x - 8)));
     }
-    return p;
+    return p + last + 2;
 }
+#endif
 
 static char *write_value(char *p, const char *end, double v)
 {
-    char digits[17];
+    uint64_t digits;
     int x;
     if (isnan(v)) {
         memcpy(p, "nan", 3);
@@ -157,8 +213,16 @@ static char *write_value(char *p, const char *end, double v)
         memcpy(p, "inf", 3);
         return p + 3;
     }
-    if (seventeen_digits(v, digits, &x))
+    if (v == 0.0) {
+        if (signbit(v))
+            *p++ = '-';
+        *p++ = '0';
+        return p;
+    }
+#if FAST_TEXT
+    if (seventeen_digits(v, &digits, &x))
         return write_g(p, v < 0.0, digits, x);
+#endif
     return p + snprintf(p, (size_t)(end - p), "%.17g", v);
 }
 
@@ -169,7 +233,7 @@ long cosim_format_csv(const double *values, long rows, long columns, char *buffe
     for (long r = 0; r < rows; r++) {
         const double *row = values + r * columns;
         for (long c = 0; c < columns; c++) {
-            if (end - p < WIDEST_VALUE)
+            if (end - p < WIDEST_WRITE + 1)
                 return -1;
             p = write_value(p, end, row[c]);
             *p++ = (c + 1 < columns) ? ',' : '\n';

@@ -23,22 +23,37 @@ _VALUE_WIDTH = 32
 
 def format_rows(rows: np.ndarray) -> bytes:
     """The CSV lines of a 2-D float64 block (no header), one line per row."""
-    block = np.ascontiguousarray(rows, dtype=np.float64)
-    if block.ndim != 2:
-        raise ValueError("format_rows needs a 2-D block")
-    n_rows, n_cols = block.shape
-    if n_rows == 0:
-        return b""
-    lib = native.library()
-    if lib is None or n_cols == 0:
-        line = ",".join([VALUE_FORMAT] * n_cols) + "\n"
-        return ((line * n_rows) % tuple(block.ravel().tolist())).encode()
-    size = block.size * _VALUE_WIDTH + 16
-    buffer = ctypes.create_string_buffer(size)
-    length = lib.cosim_format_csv(block.ctypes.data, n_rows, n_cols, buffer, size)
-    if length < 0:  # pragma: no cover - the buffer is sized for the widest value
-        raise RuntimeError("CSV buffer too small")
-    return ctypes.string_at(buffer, length)
+    return bytes(RowFormatter().format(rows))
+
+
+class RowFormatter:
+    """Formats blocks of rows into one buffer it keeps, so that a recorder's chunks cost no allocation.
+
+    The view :meth:`format` returns is valid until its next call.
+    """
+
+    def __init__(self) -> None:
+        self._buffer = np.empty(0, dtype=np.uint8)
+
+    def format(self, rows: np.ndarray) -> memoryview:
+        """The CSV lines of a 2-D float64 block (no header), one line per row."""
+        block = np.ascontiguousarray(rows, dtype=np.float64)
+        if block.ndim != 2:
+            raise ValueError("format_rows needs a 2-D block")
+        n_rows, n_cols = block.shape
+        if n_rows == 0:
+            return memoryview(b"")
+        lib = native.library()
+        if lib is None or n_cols == 0:
+            line = ",".join([VALUE_FORMAT] * n_cols) + "\n"
+            return memoryview(((line * n_rows) % tuple(block.ravel().tolist())).encode())
+        size = block.size * _VALUE_WIDTH + 64
+        if self._buffer.size < size:
+            self._buffer = np.empty(size, dtype=np.uint8)
+        length = lib.cosim_format_csv(block.ctypes.data, n_rows, n_cols, self._buffer.ctypes.data, size)
+        if length < 0:  # pragma: no cover - the buffer is sized for the widest value
+            raise RuntimeError("CSV buffer too small")
+        return memoryview(self._buffer)[:length]
 
 
 def header_line(columns) -> bytes:

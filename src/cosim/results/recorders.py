@@ -15,7 +15,7 @@ import numpy as np
 from cosim import native
 from cosim.errors import OutputError
 from cosim.results.observer import Observer, RunOutcome
-from cosim.results.csv_format import format_rows, header_line
+from cosim.results.csv_format import RowFormatter, header_line
 from cosim.results.progress import Progress
 from cosim.trajectories.base import Trajectory
 
@@ -50,6 +50,7 @@ class CsvRecorder(Observer):
         self.background_from_steps = background_from_steps
         self._fh = None
         self._thread: threading.Thread | None = None
+        self._formatter = RowFormatter()
         self.rows_written = 0
         #: Why the file is incomplete, if it is (writing failed).
         self.error: str | None = None
@@ -71,14 +72,14 @@ class CsvRecorder(Observer):
 
     def _write(self, rows: np.ndarray) -> None:
         try:
-            self._write_all(format_rows(rows))
+            self._write_all(self._formatter.format(rows))
         except OSError:  # a full disk, a size limit: cut the file back to the rows written whole
             self._cut_back()
             raise
         self._good_bytes = self._fh.tell()
         self.rows_written += len(rows)
 
-    def _write_all(self, data: bytes) -> None:
+    def _write_all(self, data: bytes | memoryview) -> None:
         view = memoryview(data)
         while view:
             view = view[self._fh.write(view):]
