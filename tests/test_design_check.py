@@ -3,6 +3,7 @@ computation (scipy's ZOH plant and a brute-force frequency sweep of the open loo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -110,3 +111,20 @@ def test_a_stated_screw_adds_the_two_mass_loop_and_a_soft_one_is_found_unstable(
     assert independent["x"]["spectral_radius"][0] > 1.0
     assert "unstable on the two-mass model of the stated screw" in check["warnings"][0]
     assert check["axes"]["x"]["two_mass"]["spectral_radius"] == pytest.approx(independent["x"]["spectral_radius"][0])
+
+
+def test_margins_are_remembered_only_for_a_loop_of_exactly_the_same_numbers():
+    from cosim.analysis import margins
+
+    controller = make_controller("ccc_dob", 1e-3, NOMINAL, {})
+    loop = discrete_loop(controller, "x", NOMINAL.x)
+    first = open_loop_margins(loop)
+    assert first == margins._margins_of_loop(loop)  # the remembered answer is the computed one
+    first["phase_margin_deg"] = -1.0  # a caller's change does not reach the memory
+    assert open_loop_margins(loop) == margins._margins_of_loop(loop)
+    nudged = dataclasses.replace(loop, gain_V_per_m=loop.gain_V_per_m * (1 + 1e-12))
+    other = dataclasses.replace(loop, den=np.asarray(loop.den) * 1.0 + np.r_[0.0, 0.01, [0.0] * (len(loop.den) - 2)])
+    for changed in (nudged, other):
+        assert margins._loop_key(changed) != margins._loop_key(loop)
+        assert open_loop_margins(changed) == margins._margins_of_loop(changed)
+    assert open_loop_margins(other) != open_loop_margins(loop)

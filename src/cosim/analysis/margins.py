@@ -8,7 +8,10 @@ The thresholds are explained in docs/run-health.md.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -25,8 +28,26 @@ FREQUENCY_LINES = 2000
 LOWEST_FREQUENCY_RAD_S = 0.01
 
 
+#: Margins already computed in this process, by the loop's numbers (a sweep's points share their controller).
+_KNOWN_MARGINS: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
+_KNOWN_MARGINS_KEPT = 256
+_KNOWN_MARGINS_LOCK = threading.Lock()
+
+
+def _loop_key(loop: DiscreteLoop) -> tuple:
+    """Every number of ``loop``, exactly (arrays by their bytes)."""
+    key = []
+    for field in dataclasses.fields(loop):
+        value = getattr(loop, field.name)
+        if value is not None and not isinstance(value, (int, float)):
+            array = np.asarray(value, dtype=float)
+            value = (array.shape, array.tobytes())
+        key.append(value)
+    return tuple(key)
+
+
 def open_loop_margins(loop: DiscreteLoop) -> dict[str, Any]:
-    """Stability and margins of one discrete loop.
+    """Stability and margins of one discrete loop (remembered for a loop of the same numbers).
 
     Returns
     -------
@@ -38,6 +59,19 @@ def open_loop_margins(loop: DiscreteLoop) -> dict[str, Any]:
         and the frequencies of those margins (``phase_crossover_Hz``, ``reduction_crossover_Hz``,
         ``gain_crossover_Hz``).
     """
+    key = _loop_key(loop)
+    with _KNOWN_MARGINS_LOCK:
+        known = _KNOWN_MARGINS.get(key)
+    if known is None:
+        known = _margins_of_loop(loop)
+        with _KNOWN_MARGINS_LOCK:
+            _KNOWN_MARGINS[key] = known
+            while len(_KNOWN_MARGINS) > _KNOWN_MARGINS_KEPT:
+                _KNOWN_MARGINS.popitem(last=False)
+    return dict(known)
+
+
+def _margins_of_loop(loop: DiscreteLoop) -> dict[str, Any]:
     omega = np.geomspace(LOWEST_FREQUENCY_RAD_S, math.pi / loop.sample_time_s, FREQUENCY_LINES)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = loop.responses(omega)["S"]
