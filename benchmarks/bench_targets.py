@@ -139,6 +139,16 @@ def paired(pairs: list[tuple[float, float]]) -> float:
     return statistics.median(a / b for a, b in pairs)
 
 
+#: The rows measured in this run: (row, what, ratio, figures, goal), for --readme.
+MEASURED: list[tuple[str, str, float, str, str]] = []
+
+
+def report(row: str, what: str, ratio: float, figures: str = "", goal: str = "") -> None:
+    """Print one row's ratio and keep it for the README's table."""
+    print(f"  {row}. {what} : {ratio:.2f}" + (f"  ({figures})" if figures else "") + (f"   target {goal}" if goal else ""))
+    MEASURED.append((row, what, ratio, figures, goal))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", type=int, default=50_000, help="steps of the short runs (rows 1, 2)")
@@ -148,6 +158,8 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=32, help="points of the sweep (row 4)")
     parser.add_argument("--isolate-steps", type=int, default=400_000, help="steps of the long isolated run (row 5)")
     parser.add_argument("--rows", default="1,2,3,4,5,6,7,8", help="the rows to measure, e.g. 6 or 1,2,6")
+    parser.add_argument("--readme", action="store_true",
+                        help="write the rows measured into README.md's speed table")
     args = parser.parse_args()
     rows = {int(r) for r in args.rows.split(",") if r.strip()}
     load_before = os.getloadavg()
@@ -176,6 +188,13 @@ def main() -> None:
         whole_sweep_row(args, span)
     load_after = os.getloadavg()
     print(f"\nload average after (1, 5, 15 min): {load_after[0]:.2f} {load_after[1]:.2f} {load_after[2]:.2f}")
+    if args.readme:
+        from readme_table import write_block
+
+        lines = ["| row | ratio | figures | goal |", "|---|---|---|---|"]
+        lines += [f"| {row}. {what} | {ratio:.2f} | {figures} | {goal} |" for row, what, ratio, figures, goal in MEASURED]
+        command = "python benchmarks/bench_targets.py " + " ".join(sys.argv[1:])
+        write_block("targets", lines, command, load_before[0], load_after[0])
 
 
 def two_dof_row(args, span: int) -> None:
@@ -191,7 +210,7 @@ def two_dof_row(args, span: int) -> None:
     print(f"\n2dof, npy, marginal per step, {args.short}-{args.long} steps, {args.repeat} interleaved repeats "
           f"(compiled {statistics.median(a for a, _ in pairs) * 1e6:.2f} us/step, "
           f"Python loop {statistics.median(b for _, b in pairs) * 1e6:.2f} us/step)")
-    print(f"  6. 2dof compiled / Python loop : {paired(pairs):.2f}")
+    report("6", "2dof compiled / Python loop", paired(pairs))
 
 
 def plant_file_row(args, span: int) -> None:
@@ -205,7 +224,9 @@ def plant_file_row(args, span: int) -> None:
     print(f"\nmapped plant file over xytable.fmu, ccc_dob, npy, marginal per step, {args.short}-{args.long} steps, "
           f"{args.repeat} interleaved repeats (plant file {statistics.median(a for a, _ in pairs) * 1e6:.2f} us/step, "
           f"--fmu {statistics.median(b for _, b in pairs) * 1e6:.2f} us/step)")
-    print(f"  7. plant file per step / --fmu per step : {paired(pairs):.2f}   target <= 1.3")
+    report("7", "a mapped plant file per step / `--fmu` per step", paired(pairs),
+           f"{statistics.median(a for a, _ in pairs) * 1e6:.2f} / {statistics.median(b for _, b in pairs) * 1e6:.2f} us",
+           "<= 1.3")
 
 
 def whole_sweep_row(args, span: int) -> None:
@@ -217,7 +238,9 @@ def whole_sweep_row(args, span: int) -> None:
     print(f"\nwhole sweep of {args.points} canonical circles, --workers 1, summary only "
           f"(cosim {statistics.median(a for a, _ in pairs) * 1e3:.1f} ms/point, the same steps at fmpy's marginal "
           f"cost {statistics.median(b for _, b in pairs) * 1e3:.1f} ms)")
-    print(f"  8. sweep wall time per point / fmpy marginal cost of its steps : {paired(pairs):.2f}   target <= 1.0")
+    report("8", "24-point sweep, `--workers 1`, wall time per point / fmpy's marginal cost of its steps",
+           paired(pairs), f"{statistics.median(a for a, _ in pairs) * 1e3:.1f} / "
+           f"{statistics.median(b for _, b in pairs) * 1e3:.1f} ms", "<= 1.0")
 
 
 def marginal_rows(args, span: int) -> None:
@@ -235,12 +258,12 @@ def marginal_rows(args, span: int) -> None:
     fmpy_us = statistics.median(fm) * 1e6
     print(f"\nmarginal per step, {args.short}-{args.long} steps, {args.repeat} interleaved repeats "
           f"(fmpy simulate_fmu open loop {fmpy_us:.2f} us/step)")
-    print(f"  1. ccc_dob, npy / fmpy simulate_fmu : {paired(npy):.2f}  "
-          f"({statistics.median(a for a, _ in npy) * 1e6:.2f} us/step)   target <= 0.5")
-    print(f"  2. ccc_dob, CSV / fmpy simulate_fmu : {paired(csv):.2f}  "
-          f"({statistics.median(a for a, _ in csv) * 1e6:.2f} us/step)   target <= 0.35 (issue 27)")
-    print(f"  2. ccc_dob, CSV in the master thread alone / fmpy : {paired(csv_alone):.2f}  "
-          f"({statistics.median(a for a, _ in csv_alone) * 1e6:.2f} us/step)   (no free core)")
+    report("1", "`ccc_dob` with npy, per step / fmpy `simulate_fmu` per step", paired(npy),
+           f"{statistics.median(a for a, _ in npy) * 1e6:.2f} us", "<= 0.5")
+    report("2", "`ccc_dob` with CSV, per step / fmpy per step", paired(csv),
+           f"{statistics.median(a for a, _ in csv) * 1e6:.2f} us", "<= 0.35")
+    report("2b", "the same, CSV written by the master thread alone (no second core)", paired(csv_alone),
+           f"{statistics.median(a for a, _ in csv_alone) * 1e6:.2f} us")
 
 
 def whole_process_row(args) -> None:
@@ -252,7 +275,9 @@ def whole_process_row(args) -> None:
         whole = [(process_s(cosim_command + [f"{out}/{k}"]), process_s(fmpy_command)) for k in range(args.processes)]
     print(f"\nwhole process, canonical circle ({CIRCLE_STEPS + 1} rows), median of {args.processes} pairs "
           f"(cosim {statistics.median(a for a, _ in whole):.3f} s, script {statistics.median(b for _, b in whole):.3f} s)")
-    print(f"  3. cosim run --no-plot / simulate_fmu script : {paired(whole):.2f}   target <= 1.3 (issue 27)")
+    report("3", "whole process, canonical circle, `cosim run --no-plot` / a fmpy script of the same steps",
+           paired(whole), f"{statistics.median(a for a, _ in whole):.3f} / {statistics.median(b for _, b in whole):.3f} s",
+           "<= 1.3")
 
 
 def sweep_row(args) -> None:
@@ -265,7 +290,7 @@ def sweep_row(args) -> None:
     print(f"\nsweep of {args.points} canonical circles, one worker, summary only, median time of a point's run "
           f"(cosim {statistics.median(a for a, _ in sweeps) * 1e3:.1f} ms/point, "
           f"simulate_fmu {statistics.median(b for _, b in sweeps) * 1e3:.1f} ms)")
-    print(f"  4. sweep per point / simulate_fmu of the same steps : {paired(sweeps):.2f}   target <= 1.5")
+    report("4", "sweep, a point's own run / `simulate_fmu` of the same steps", paired(sweeps), goal="<= 1.5")
 
 
 def isolate_row(args) -> None:
@@ -279,7 +304,7 @@ def isolate_row(args) -> None:
     print(f"\n--isolate, ccc_dob, no time series, marginal over {short_iso}-{args.isolate_steps} steps "
           f"(isolated {statistics.median(a for a, _ in iso) * 1e6:.2f} us/step, "
           f"in process {statistics.median(b for _, b in iso) * 1e6:.2f} us/step)")
-    print(f"  5. --isolate per step / in process : {paired(iso):.2f}   target <= 1.5")
+    report("5", "`--isolate` per step / in process", paired(iso), goal="<= 1.5")
 
 
 if __name__ == "__main__":
