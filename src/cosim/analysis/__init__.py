@@ -23,20 +23,30 @@ which is eq. 4-9 of the paper evaluated for the discrete controller (for the nom
   ``--noise-budget`` of the command limit and whose loop stays stable over ``--inertia-range``.
 """
 
-from cosim.analysis.analysis import format_report, run_analysis
-from cosim.analysis.figures import analysis_figures, magnitude_figure
-from cosim.analysis.loops import DiscreteLoop, discrete_loop, zoh_plant
-from cosim.analysis.robustness import PLANT_SCALES, compliance_stability, inertia_stability_range
-from cosim.analysis.tau import TauCandidate, evaluate_tau, observer_q_filter, tau_study
-from cosim.analysis.two_mass import (
-                                            TWO_MASS_DEFAULTS,
-                                            TwoMassAxis,
-                                            screws_from_mechanics,
-                                            screws_from_params,
-                                            zoh_two_mass_plant,
-)
+import importlib
 
-__all__ = ["format_report", "run_analysis", "analysis_figures", "magnitude_figure", "DiscreteLoop",
-           "discrete_loop", "zoh_plant", "PLANT_SCALES", "compliance_stability", "inertia_stability_range",
-           "TauCandidate", "evaluate_tau", "observer_q_filter", "tau_study", "TWO_MASS_DEFAULTS", "TwoMassAxis",
-           "screws_from_mechanics", "screws_from_params", "zoh_two_mass_plant"]
+#: Each public name and the submodule it lives in, imported on first use (a run's design check needs only
+#: ``margins`` and ``loops``, not the report and its figures).
+_HOMES = {
+    "format_report": "analysis", "run_analysis": "analysis",
+    "analysis_figures": "figures", "magnitude_figure": "figures",
+    "DiscreteLoop": "loops", "discrete_loop": "loops", "zoh_plant": "loops",
+    "PLANT_SCALES": "robustness", "compliance_stability": "robustness", "inertia_stability_range": "robustness",
+    "TauCandidate": "tau", "evaluate_tau": "tau", "observer_q_filter": "tau", "tau_study": "tau",
+    "TWO_MASS_DEFAULTS": "two_mass", "TwoMassAxis": "two_mass", "screws_from_mechanics": "two_mass",
+    "screws_from_params": "two_mass", "zoh_two_mass_plant": "two_mass",
+}
+
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module 'cosim.analysis' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"cosim.analysis.{_HOMES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + __all__)

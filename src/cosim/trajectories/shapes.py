@@ -193,11 +193,11 @@ class PathTrajectory(Trajectory):
         return self.path.distance_m(x_m, y_m)
 
     def describe(self) -> dict:
-        feeds = np.unique(self.programmed_feed_m_s)
+        feeds = sorted({float(f) for f in np.ravel(self.programmed_feed_m_s)})  # not np.unique: it imports numpy.ma
         return {
             "name": self.name,
             **self._parameters,
-            "feed_m_s": float(feeds[0]) if feeds.size == 1 else [float(f) for f in feeds],
+            "feed_m_s": feeds[0] if len(feeds) == 1 else feeds,
             "feed_achieved_m_s": self.achieved_feed_m_s(),
             "feed_capped_arcs": len(self.capped_segments),
             "accel_m_s2": self.accel_m_s2,
