@@ -206,3 +206,13 @@ def test_a_long_run_keeps_bounded_state():
     assert m._error_spectrum["x"].segment == round(health.SPECTRUM_SEGMENT_S / STEP_S)
     assert m._error_spectrum["x"]._buffer.size < m._error_spectrum["x"].segment
     assert m.verdict()["status"] == "healthy"
+
+
+def test_the_median_of_the_oscillation_floor_is_numpys():
+    from cosim.metrics.health import _median
+
+    rng = np.random.default_rng(5)
+    for size in [*range(1, 30), 511, 512]:
+        values = rng.lognormal(size=size)
+        assert _median(values) == float(np.median(values))
+    assert np.isnan(_median(np.array([1.0, np.nan, 2.0])))

@@ -328,7 +328,7 @@ class HealthMonitor:
         e, r = error[band], reference[band]
         if e.size < 4 or rms == 0.0:
             return None
-        floor = float(np.median(e))
+        floor = _median(e)
         counts = OSCILLATION_MIN_COUNTS * (state.resolution_m if math.isfinite(state.resolution_m) else 0.0)
         candidate = ((e >= OSCILLATION_PROMINENCE * floor) & (e >= OSCILLATION_REFERENCE_RATIO * r)
                      & (e >= OSCILLATION_RMS_FRACTION * rms) & (e >= counts)
@@ -412,3 +412,12 @@ class HealthMonitor:
                 "peak_tracking_error_fraction": self.peak_tracking_error_m / size,
                 "error_growth_rate_1_s": rate if math.isfinite(rate) else None,
                 "axes": axes}
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of finite values by partition (``np.median`` imports ``numpy.ma``, a run's only use of it)."""
+    if values.size == 0 or not np.isfinite(values).all():
+        return float(np.median(values))
+    lower, upper = (values.size - 1) // 2, values.size // 2
+    part = np.partition(values, (lower, upper))
+    return float((part[lower] + part[upper]) / 2)
