@@ -220,10 +220,14 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: 
         shutil.copytree(REPO, root / "repo", ignore=shutil.ignore_patterns(".git", "__pycache__", "results", "site",
                                                                              "mutants"))
         copy = root / "repo" / source.relative_to(REPO)
+        t0 = time.perf_counter()
+        if _c_verdict(root, module, tests, timeout_s=900.0) != "survived":
+            raise SystemExit(f"the tests of {module} fail without a mutant: {' '.join(tests)}")
+        timeout_s = max(30.0, 10.0 * (time.perf_counter() - t0))  # a mutant that hangs the tests is caught
         for k, (line_no, mutated, what) in mutants:  # k: the mutant's number in the whole file
             name = f"{module}:{line_no}:{what}:{k}"
             copy.write_text(mutated)
-            outcome.status[name] = _c_verdict(root, module, tests)
+            outcome.status[name] = _c_verdict(root, module, tests, timeout_s)
             print(f"  {outcome.status[name]:9s} {name}", flush=True)
         copy.write_text(text)
     finally:
@@ -236,7 +240,8 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: 
     return outcome
 
 
-def _c_verdict(root: Path, module: str, tests: list[str]) -> str:
+def _c_verdict(root: Path, module: str, tests: list[str], timeout_s: float) -> str:
+    """``killed`` if the mutant in ``root`` does not build, fails a test or makes them run past ``timeout_s``."""
     repo = root / "repo"
     env = {**os.environ, "XDG_CACHE_HOME": str(root / "cache"), "PYTHONPATH": str(repo / "src")}
     if module.startswith("native/"):  # a mutant the compiler refuses is caught (cosim would fall back to Python)
@@ -250,8 +255,12 @@ def _c_verdict(root: Path, module: str, tests: list[str]) -> str:
                                 str(repo / "fmus" / f"{model.name}.fmu")], cwd=repo, env=env, capture_output=True)
         if built.returncode != 0:
             return "killed"  # does not compile
-    run = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                          "-o", f"rootdir={repo}", *tests], cwd=repo, env=env, capture_output=True, timeout=900)
+    try:
+        run = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                              "-o", f"rootdir={repo}", *tests], cwd=repo, env=env, capture_output=True,
+                             timeout=timeout_s)
+    except subprocess.TimeoutExpired:  # the child is killed by subprocess.run
+        return "killed"
     return "killed" if run.returncode != 0 else "survived"
 
 
