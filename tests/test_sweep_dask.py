@@ -117,3 +117,60 @@ def test_a_missing_file_fails_before_anything_is_sent(cluster, tmp_path, monkeyp
     err = capsys.readouterr().err
     assert "the sweep was not started" in err and "nowhere.fmu does not exist" in err
     assert not (tmp_path / "s").exists()
+
+
+@pytest.fixture
+def nanny_cluster(tmp_path):
+    """A scheduler that gives up on a task the first time its worker dies, and one worker under a nanny (which
+    starts a new worker process when one dies)."""
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]),
+           "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
+    quiet = {"cwd": tmp_path, "env": env, "start_new_session": True, "stdout": subprocess.DEVNULL,
+             "stderr": subprocess.DEVNULL}
+    processes = [subprocess.Popen(dask_command("scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                               "--no-dashboard"), **quiet)]
+    processes.append(subprocess.Popen(dask_command("worker", address, "--nthreads", "1", "--no-dashboard",
+                                                   "--local-directory", str(tmp_path / "dask")), **quiet))
+    try:
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=30)
+        yield address
+    finally:
+        for process in reversed(processes):
+            os.killpg(process.pid, signal.SIGTERM)
+        for process in processes:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+def test_a_point_that_kills_its_dask_worker_is_a_failed_row_and_its_batch_mates_complete(
+        nanny_cluster, tmp_path, monkeypatch):
+    from cosim.fmi.build import build_fmu
+    from cosim.studies.sweep import pool
+
+    faulty = build_fmu(ROOT / "fmus" / "faulty", tmp_path / "faulty.fmu")
+    monkeypatch.setattr(pool, "dask_batch_size", lambda points, threads: points)  # all four points in one task
+    out = tmp_path / "sweep"
+    code = main(["sweep", "--fmu", str(faulty), "--controller", "p", "--stop-time", "0.3", "--param",
+                 "fault_time=0.1", "--grid", "plant.fault=0,6,0,0", "--scheduler", nanny_cluster, "--out", str(out)])
+    assert code == 1  # some points failed
+    rows = rows_of(out)
+    assert [r["status"] for r in rows] == ["completed", "failed", "completed", "completed"]
+    assert "the Dask task of this point failed" in rows[1]["error"]
+    assert rows[0]["contour_error_mean_mm"] == rows[2]["contour_error_mean_mm"] == rows[3]["contour_error_mean_mm"]
+
+
+def test_a_dask_task_carries_a_few_points_when_the_workers_have_many():
+    from cosim.studies.sweep.pool import DASK_BATCH_POINTS, dask_batch_size
+
+    assert dask_batch_size(24, 2) == 1  # a small sweep: one point per task, as before
+    assert dask_batch_size(10_000, 2) == DASK_BATCH_POINTS
+    assert dask_batch_size(800, 4) == 25  # each worker still gets eight tasks
+    assert dask_batch_size(5, 0) == 1

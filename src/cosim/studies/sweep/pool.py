@@ -133,18 +133,62 @@ def connect_scheduler(scheduler: str, timeout_s: float = 30.0) -> Any:
                           "and port") from exc
 
 
+#: A Dask task carries at most this many points (fewer where the workers would get under eight tasks each).
+DASK_BATCH_POINTS = 32
+
+
+def dask_batch_size(points: int, threads: int) -> int:
+    """Points per Dask task: one task per point costs the scheduler about a millisecond, as much as a short run."""
+    return max(1, min(DASK_BATCH_POINTS, points // (8 * max(threads, 1))))
+
+
 def _run_on_dask(jobs, scheduler: str, finished) -> None:
+    """The points as tasks of a few points each. A task whose worker was lost or failed is run again point by
+    point; a point whose task fails twice on its own is a failed row (once may be a worker lost to another
+    point). Tasks cancelled because the files were lost with a worker are sent again with the files scattered
+    anew."""
+    from concurrent.futures import CancelledError
+
     from distributed import as_completed as dask_completed
 
     client = connect_scheduler(scheduler)
     try:
-        from cosim.studies.sweep.shipping import run_shipped_point, ship
+        from cosim.studies.sweep.shipping import run_shipped_points, ship
 
         bundle, shipped = ship(jobs)  # the files as bytes: the workers need no shared disk
-        files = client.scatter(bundle, broadcast=True, hash=False)
-        futures = client.map(run_shipped_point, shipped, bundle=files, pure=False)
-        for future in dask_completed(futures):
-            finished(future.result())
+        size = dask_batch_size(len(shipped), sum(client.nthreads().values()))
+        pending = [shipped[i:i + size] for i in range(0, len(shipped), size)]
+        failures: dict[int, int] = {}  # point index -> times its task failed on its own
+        while pending:
+            files = client.scatter(bundle, broadcast=True, hash=False)
+            futures = client.map(run_shipped_points, pending, bundle=files, pure=False)
+            batch_of = dict(zip(futures, pending))
+            again: list[list] = []
+            settled = 0
+            for future in dask_completed(futures):
+                batch = batch_of[future]
+                try:
+                    rows = future.result()
+                except CancelledError:  # its files went with a lost worker: not this point's fault
+                    again += [[job] for job in batch]
+                    continue
+                except Exception as exc:  # noqa: BLE001 - a lost worker (KilledWorker) or a task error
+                    if len(batch) == 1:
+                        failures[batch[0].index] = failures.get(batch[0].index, 0) + 1
+                    if len(batch) > 1 or failures[batch[0].index] < 2:
+                        again += [[job] for job in batch]
+                        continue
+                    rows = [{"index": batch[0].index, **batch[0].values, "status": "failed",
+                             "error": f"the Dask task of this point failed: {type(exc).__name__}: {exc}"}]
+                settled += 1
+                for row in rows:
+                    finished(row)
+            if settled == 0 and len(again) >= len(pending) and all(len(b) == 1 for b in pending):
+                for (job,) in again:  # nothing moved in a whole round: the cluster cannot run these
+                    finished({"index": job.index, **job.values, "status": "failed",
+                              "error": "the Dask cluster lost this point's task again and again"})
+                break
+            pending = again
     finally:
         client.close()
 

@@ -181,3 +181,8 @@ def run_shipped_point(job: ShippedJob, bundle: FileBundle) -> dict[str, Any]:
         return {"index": job.index, **job.values, "status": "failed",
                 "error": f"the worker could not write the sweep's files to its temporary folder: {exc}"}
     return _run_point(localise(job, root))
+
+
+def run_shipped_points(jobs: list[ShippedJob], bundle: FileBundle) -> list[dict[str, Any]]:
+    """Run a batch of shipped points on a worker, one row each (:func:`run_shipped_point`)."""
+    return [run_shipped_point(job, bundle) for job in jobs]
