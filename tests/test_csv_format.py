@@ -4,6 +4,7 @@ to the same floats."""
 from __future__ import annotations
 
 import re
+from decimal import Decimal
 from pathlib import Path
 
 import numpy as np
@@ -95,3 +96,36 @@ def test_the_power_of_ten_table_holds_each_power_rounded_down_to_128_bits():
             assert significand * 2**shift * right <= left < (significand + 1) * 2**shift * right
         else:
             assert significand * right <= left * 2**-shift < (significand + 1) * right
+
+
+def _ties_of_the_17th_digit() -> np.ndarray:
+    """Doubles whose exact decimal has 18 significant digits, the last a 5: n + 1/4 and n + 3/4 for n of 16 digits
+    in [2^50, 2^51), where doubles are a quarter apart (round half to even decides their 17th digit)."""
+    n = 2.0**50 + np.arange(0, 4000) * 97.0
+    return np.concatenate([n + 0.25, n + 0.75, -(n + 0.25)])
+
+
+def _slow_values(values: np.ndarray) -> int:
+    block = np.ascontiguousarray(values, dtype=np.float64)
+    return native.library().cosim_csv_slow_values(block.ctypes.data, block.size)
+
+
+def _is_a_tie(value: float) -> bool:
+    """Whether the exact decimal value of ``value`` has 18 significant digits, the last a 5 (a tie at the 17th)."""
+    digits = Decimal(value).normalize().as_tuple().digits
+    return len(digits) == 18 and digits[-1] == 5
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
+def test_only_exact_ties_of_the_17th_digit_are_left_to_snprintf():
+    ties = _ties_of_the_17th_digit()
+    assert all(_is_a_tie(v) for v in ties)
+    assert _python_text(ties.reshape(-1, 1)) == csv_format.format_rows(ties.reshape(-1, 1))
+    assert _slow_values(ties) == ties.size  # every tie goes to snprintf (round half to even on the exact value)
+    rng = np.random.default_rng(9)
+    others = np.concatenate([rng.uniform(-1, 1, 100_000) * 10.0 ** rng.integers(-300, 300, 100_000),
+                             np.arange(100_000) * 1e-3, 2.0 ** np.arange(-1074, 1024)])
+    expected = sum(_is_a_tie(v) for v in others.tolist())
+    assert 0 < expected < 200  # 2^-25 is one, and a few random values with three binary places near 1e15
+    assert _slow_values(others) == expected  # the fast path settles everything but the ties
+    assert _slow_values(np.array([0.0, -0.0, np.nan, np.inf, -np.inf])) == 0  # spelled without digits

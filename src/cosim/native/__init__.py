@@ -99,6 +99,8 @@ def _load(path: Path) -> ctypes.CDLL:
     lib.cosim_loop_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_long]
     lib.cosim_format_csv.restype = ctypes.c_long
     lib.cosim_format_csv.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long]
+    lib.cosim_csv_slow_values.restype = ctypes.c_long
+    lib.cosim_csv_slow_values.argtypes = [ctypes.c_void_p, ctypes.c_long]
     lib.cosim_native_abi.restype = ctypes.c_long
     return lib
 

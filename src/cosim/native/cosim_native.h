@@ -139,6 +139,8 @@ enum { COSIM_PHASE_GET = 0, COSIM_PHASE_CONTROL = 1, COSIM_PHASE_SET = 2, COSIM_
 
 COSIM_EXPORT int cosim_loop_rows(cosim_loop *loop, long row, long rows, long phase);
 COSIM_EXPORT long cosim_format_csv(const double *values, long rows, long columns, char *buffer, long size);
+/* How many of the finite, non-zero values the formatter leaves to snprintf (for tests of its fast path). */
+COSIM_EXPORT long cosim_csv_slow_values(const double *values, long count);
 COSIM_EXPORT long cosim_native_abi(void);
 
 #endif

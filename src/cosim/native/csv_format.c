@@ -35,31 +35,33 @@ static const char PAIRS[201] =
 
 typedef unsigned __int128 u128;
 
-/* round(m 2^q 10^p) into *n, or 0 if the rounding is not certain. The product with the high half
- * of 10^p's significand is short of the exact one by less than 2^53 units of its top (1/64 of a
- * unit of n), which settles all but the fractions near one half; those take the low half too. */
-static int scaled_rounded(uint64_t m, int q, int p, uint64_t *n)
+/* floor(m 2^q 10^p) into *whole and whether it rounds up into *up; 1 if the rounding is certain, 0 if not,
+ * -1 if p is out of the table. The product with the high half of 10^p's significand is short of the exact
+ * one by less than 2^53 units of its top (1/64 of a unit of the integer), which settles all but the
+ * fractions near one half; those take the low half too (then short by less than 2 units). */
+static int scaled(uint64_t m, int q, int p, uint64_t *whole, int *up)
 {
     if (p < POW10_MIN || p > POW10_MAX)
-        return 0;
+        return -1;
     int i = p - POW10_MIN;
     int r = -(64 + q + POW10_SHIFT[i]); /* m 2^q 10^p = top 2^-r (+ the shortfall) */
     if (r < 54 || r > 100)
-        return 0;
+        return -1;
     u128 top = (u128)m * POW10_HIGH[i];
     u128 half = (u128)1 << (r - 1);
     u128 fraction = top & (((u128)1 << r) - 1);
+    int certain = 1;
     if (fraction <= half && fraction + ((u128)1 << 53) + 2 > half) {
-        top += ((u128)m * POW10_LOW[i]) >> 64; /* now short by less than 2 units */
+        top += ((u128)m * POW10_LOW[i]) >> 64;
         fraction = top & (((u128)1 << r) - 1);
-        if (fraction <= half && fraction + 2 > half)
-            return 0; /* within the error of a tie: let snprintf decide */
+        certain = !(fraction <= half && fraction + 2 > half); /* else within the error of a tie */
     }
-    u128 whole = top >> r;
-    if (whole >= ((u128)1 << 63))
-        return 0;
-    *n = (uint64_t)whole + (fraction > half ? 1u : 0u);
-    return 1;
+    u128 floor_part = top >> r;
+    if (floor_part >= ((u128)1 << 63))
+        return -1;
+    *whole = (uint64_t)floor_part;
+    *up = fraction > half;
+    return certain;
 }
 #endif
 
@@ -86,16 +88,18 @@ static int seventeen_digits(double v, uint64_t *digits, int *exponent)
     /* 2^(q+52) <= |v| < 2^(q+53): k is floor(log10 |v|) or one less (78913 / 2^18 ~ log10 2) */
     int k = ((q + 52) * 78913) >> 18;
     uint64_t n;
-    if (!scaled_rounded(m, q, 16 - k, &n))
-        return 0;
-    if (n >= 100000000000000000ULL) { /* the exponent was one more, or rounding reached 10^17 */
+    int up;
+    int certain = scaled(m, q, 16 - k, &n, &up);
+    if (certain >= 0 && n >= 100000000000000000ULL) { /* the exponent is one more */
         k += 1;
-        if (!scaled_rounded(m, q, 16 - k, &n))
-            return 0;
-        if (n >= 100000000000000000ULL) {
-            n /= 10;
-            k += 1;
-        }
+        certain = scaled(m, q, 16 - k, &n, &up);
+    }
+    if (certain <= 0)
+        return 0; /* out of the table, or a tie of the 17th digit: let snprintf decide */
+    n += (uint64_t)up;
+    if (n >= 100000000000000000ULL) { /* rounded up to 10^17 */
+        n /= 10;
+        k += 1;
     }
     if (n < 10000000000000000ULL)
         return 0; /* cannot happen for an estimate at most one too small; be safe */
@@ -240,4 +244,17 @@ long cosim_format_csv(const double *values, long rows, long columns, char *buffe
         }
     }
     return (long)(p - buffer);
+}
+
+long cosim_csv_slow_values(const double *values, long count)
+{
+    long slow = 0;
+    for (long k = 0; k < count; k++) {
+        uint64_t digits;
+        int x;
+        double v = values[k];
+        if (isfinite(v) && v != 0.0 && !(FAST_TEXT && seventeen_digits(v, &digits, &x)))
+            slow++;
+    }
+    return slow;
 }
