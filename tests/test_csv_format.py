@@ -129,3 +129,23 @@ def test_only_exact_ties_of_the_17th_digit_are_left_to_snprintf():
     assert 0 < expected < 200  # 2^-25 is one, and a few random values with three binary places near 1e15
     assert _slow_values(others) == expected  # the fast path settles everything but the ties
     assert _slow_values(np.array([0.0, -0.0, np.nan, np.inf, -np.inf])) == 0  # spelled without digits
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
+def test_the_formatter_refuses_a_buffer_it_could_overrun_and_writes_nothing_past_it():
+    import ctypes
+
+    lib = native.library()
+    value = np.array([-1.2345678901234567e-300])  # the widest text: 24 characters and a newline
+    room = 41  # the formatter asks for 41 free bytes before each value (its eight-byte stores)
+    for size, expected in ((room, len(b"-1.2345678901234567e-300\n")), (room - 1, -1)):
+        guard = ctypes.create_string_buffer(b"\xaa" * (size + 64), size + 64)
+        assert lib.cosim_format_csv(value.ctypes.data, 1, 1, guard, size) == expected
+        assert guard.raw[size:] == b"\xaa" * 64  # nothing written past the buffer it was given
+    assert bytes(guard.raw[:size]) == b"\xaa" * size  # refused: nothing written at all
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
+def test_the_slow_value_count_reads_only_the_values_it_is_given():
+    ties = _ties_of_the_17th_digit()[:10].copy()
+    assert _slow_values(ties[:9]) == 9  # the tenth, right after them in memory, is not counted

@@ -174,6 +174,10 @@ C_OPERATORS: list[tuple[str, str, str]] = [
 ]
 
 
+#: Marks a C mutant inside a comment after code: kept in the list (the numbers of the others stay), never run.
+COMMENT_MARK = " (in a comment)"
+
+
 def c_mutants(text: str) -> list[tuple[int, str, str]]:
     """Every (line number, mutated text, description) of ``text``, skipping comments and preprocessor lines."""
     mutants = []
@@ -190,10 +194,14 @@ def c_mutants(text: str) -> list[tuple[int, str, str]]:
         if stripped.startswith(("#", "//", "*")) or not stripped:
             continue
         code = line.split("//")[0]
-        for pattern, replacement, what in C_OPERATORS:
+        comment_at = code.find("/*")  # a comment after the code: its mutants are listed but never run
+        if comment_at >= 0 and "*/" not in code[comment_at:]:
+            in_comment = True
+        for pattern, replacement, operator in C_OPERATORS:
             for match in re.finditer(pattern, code):
                 if code.count('"', 0, match.start()) % 2:  # inside a string
                     continue
+                what = operator + (COMMENT_MARK if 0 <= comment_at <= match.start() else "")
                 new = replacement
                 if new is None:
                     value = float(match.group(1))
@@ -225,6 +233,8 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: 
             raise SystemExit(f"the tests of {module} fail without a mutant: {' '.join(tests)}")
         timeout_s = max(30.0, 10.0 * (time.perf_counter() - t0))  # a mutant that hangs the tests is caught
         for k, (line_no, mutated, what) in mutants:  # k: the mutant's number in the whole file
+            if what.endswith(COMMENT_MARK):
+                continue
             name = f"{module}:{line_no}:{what}:{k}"
             copy.write_text(mutated)
             outcome.status[name] = _c_verdict(root, module, tests, timeout_s)
