@@ -143,54 +143,51 @@ def dask_batch_size(points: int, threads: int) -> int:
 
 
 def _run_on_dask(jobs, scheduler: str, finished) -> None:
-    """The points as tasks of a few points each. A task whose worker was lost or failed is run again point by
-    point; a point whose task fails twice on its own is a failed row (once may be a worker lost to another
-    point). Tasks cancelled because the files were lost with a worker are sent again with the files scattered
-    anew."""
+    """The points as tasks of a few points each. The points of a task that failed (its worker lost, or its
+    files lost with another worker) are sent again one task each; a point that fails again is run once more
+    alone, after the others, and only a failure then is its own: a failed row."""
+    client = connect_scheduler(scheduler)
+    try:
+        from cosim.studies.sweep.shipping import ship
+
+        bundle, shipped = ship(jobs)  # the files as bytes: the workers need no shared disk
+        size = dask_batch_size(len(shipped), sum(client.nthreads().values()))
+        suspects = _dask_round(client, bundle, [shipped[i:i + size] for i in range(0, len(shipped), size)],
+                               finished)
+        if suspects:
+            suspects = _dask_round(client, bundle, [[job] for job in suspects], finished)
+        for job in suspects:  # one at a time: nothing else runs that could take its worker down
+            _dask_round(client, bundle, [[job]], finished, last=True)
+    finally:
+        client.close()
+
+
+def _dask_round(client, bundle, batches: list[list], finished, last: bool = False) -> list:
+    """Run ``batches`` (lists of shipped points) as one task each, with the files scattered anew; return the
+    points of the tasks that failed, or with ``last`` make each a failed row."""
     from concurrent.futures import CancelledError
 
     from distributed import as_completed as dask_completed
 
-    client = connect_scheduler(scheduler)
-    try:
-        from cosim.studies.sweep.shipping import run_shipped_points, ship
+    from cosim.studies.sweep.shipping import run_shipped_points
 
-        bundle, shipped = ship(jobs)  # the files as bytes: the workers need no shared disk
-        size = dask_batch_size(len(shipped), sum(client.nthreads().values()))
-        pending = [shipped[i:i + size] for i in range(0, len(shipped), size)]
-        failures: dict[int, int] = {}  # point index -> times its task failed on its own
-        while pending:
-            files = client.scatter(bundle, broadcast=True, hash=False)
-            futures = client.map(run_shipped_points, pending, bundle=files, pure=False)
-            batch_of = dict(zip(futures, pending))
-            again: list[list] = []
-            settled = 0
-            for future in dask_completed(futures):
-                batch = batch_of[future]
-                try:
-                    rows = future.result()
-                except CancelledError:  # its files went with a lost worker: not this point's fault
-                    again += [[job] for job in batch]
-                    continue
-                except Exception as exc:  # noqa: BLE001 - a lost worker (KilledWorker) or a task error
-                    if len(batch) == 1:
-                        failures[batch[0].index] = failures.get(batch[0].index, 0) + 1
-                    if len(batch) > 1 or failures[batch[0].index] < 2:
-                        again += [[job] for job in batch]
-                        continue
-                    rows = [{"index": batch[0].index, **batch[0].values, "status": "failed",
-                             "error": f"the Dask task of this point failed: {type(exc).__name__}: {exc}"}]
-                settled += 1
-                for row in rows:
-                    finished(row)
-            if settled == 0 and len(again) >= len(pending) and all(len(b) == 1 for b in pending):
-                for (job,) in again:  # nothing moved in a whole round: the cluster cannot run these
-                    finished({"index": job.index, **job.values, "status": "failed",
-                              "error": "the Dask cluster lost this point's task again and again"})
-                break
-            pending = again
-    finally:
-        client.close()
+    files = client.scatter(bundle, broadcast=True, hash=False)
+    futures = client.map(run_shipped_points, batches, bundle=files, pure=False)
+    batch_of = dict(zip(futures, batches))
+    failed: list = []
+    for future in dask_completed(futures):
+        batch = batch_of[future]
+        try:
+            rows = future.result()
+        except (CancelledError, Exception) as exc:  # noqa: BLE001 - a lost worker (KilledWorker), lost files
+            if not last:
+                failed += batch
+                continue
+            rows = [{"index": job.index, **job.values, "status": "failed",
+                     "error": f"the Dask task of this point failed: {type(exc).__name__}: {exc}"} for job in batch]
+        for row in rows:
+            finished(row)
+    return failed
 
 
 _WORKER_LOG = "worker-stderr.log"
