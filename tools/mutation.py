@@ -39,6 +39,7 @@ TARGETS: dict[str, list[str]] = {
     "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_identify_gates.py",
                                      "tests/test_identify.py"],
     "metrics/circular.py": ["tests/test_circular_hand_traces.py", "tests/test_circular_metrics.py"],
+    "metrics/health.py": ["tests/test_run_health_closed_form.py", "tests/test_run_health.py"],
     "metrics/statistics.py": ["tests/test_statistics_streaming.py", "tests/test_metrics_errors.py",
                               "tests/test_summary_tool_point.py"],
     "master/algorithm.py": ["tests/test_master_loop.py", "tests/test_fast_loop.py"],
