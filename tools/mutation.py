@@ -38,7 +38,8 @@ TARGETS: dict[str, list[str]] = {
     "plants/mapped.py": ["tests/test_plant_file.py", "tests/test_plant_runs.py", "tests/test_plant_inputs_honest.py"],
     "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_identify_gates.py",
                                      "tests/test_identify.py"],
-    "metrics/circular.py": ["tests/test_circular_hand_traces.py", "tests/test_circular_metrics.py"],
+    "metrics/circular.py": ["tests/test_circular_closed_form.py", "tests/test_circular_hand_traces.py",
+                            "tests/test_circular_metrics.py"],
     "metrics/health.py": ["tests/test_run_health_closed_form.py", "tests/test_run_health.py"],
     "metrics/statistics.py": ["tests/test_statistics_streaming.py", "tests/test_metrics_errors.py",
                               "tests/test_summary_tool_point.py"],
@@ -48,7 +49,7 @@ TARGETS: dict[str, list[str]] = {
                                "tests/test_controllers_circle.py"],
     "controllers/_blocks.py": ["tests/test_controllers_presets.py", "tests/test_controllers_dual.py",
                                "tests/test_controllers_circle.py"],
-    "native/fast_loop.c": ["tests/test_saturation.py", "tests/test_fast_loop.py"],
+    "native/fast_loop.c": ["tests/test_saturation.py", "tests/test_fast_loop_closed_form.py", "tests/test_fast_loop.py"],
     "native/csv_format.c": ["tests/test_csv_format.py"],
     "fmus/xytable/model.c": ["tests/test_fmu_accuracy.py"],
 }
