@@ -96,7 +96,7 @@ def test_a_flat_zero_envelope_does_not_grow():
 
 
 # -- the spectrum --------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("n", [16, 101, 2000])
+@pytest.mark.parametrize("n", [2, 16, 101, 2000])
 def test_the_window_is_the_symmetric_four_term_blackman_harris(n):
     np.testing.assert_allclose(health._window(n), blackmanharris(n, sym=True), rtol=0, atol=1e-15)
 
@@ -132,6 +132,11 @@ def test_a_run_shorter_than_a_segment_is_one_zero_padded_segment():
     too_short = _Spectrum(1000)
     too_short.add(values[:15])
     np.testing.assert_array_equal(too_short.amplitude(), np.zeros(501))
+    sixteen = _Spectrum(1000)  # 16 samples are enough for a spectrum
+    sixteen.add(values[:16])
+    window = blackmanharris(16, sym=True)
+    expected = np.abs(np.fft.rfft((values[:16] - values[:16].mean()) * window, n=1000)) / (window.sum() / 2.0)
+    np.testing.assert_allclose(sixteen.amplitude(), expected, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("true_line", [20.0, 20.3, 19.6])
@@ -143,15 +148,22 @@ def test_the_peak_between_lines_of_a_gaussian_is_found_exactly(true_line):
     assert peak + health._peak_offset(amplitude, peak) == pytest.approx(true_line, abs=1e-12)
 
 
-def test_the_peak_offset_is_zero_at_the_ends_on_zeros_and_on_a_valley():
+def test_the_peak_offset_is_zero_at_the_ends_on_zeros_on_a_valley_and_on_a_straight_line():
     amplitude = np.array([1.0, 2.0, 4.0, 2.0, 1.0])
     assert health._peak_offset(amplitude, 0) == 0.0 and health._peak_offset(amplitude, 4) == 0.0
     assert health._peak_offset(np.array([0.0, 1.0, 0.5]), 1) == 0.0
-    assert health._peak_offset(np.array([2.0, 1.0, 2.0]), 1) == 0.0  # a valley has no vertex to find
+    assert health._peak_offset(np.array([1.0, 2.0, 4.0, 0.0, 1.0]), 2) == 0.0  # a zero on the right
+    assert health._peak_offset(np.array([2.0, 1.5, 2.5]), 1) == 0.0  # a valley has no vertex to find
+    assert health._peak_offset(np.array([1.0, 2.0, 4.0]), 1) == 0.0  # a straight line in log neither
+    # the next line but one does not count
+    a, b, c = np.log([1.0, 3.0, 2.0])
+    assert health._peak_offset(np.array([1.0, 3.0, 2.0, 0.0]), 1) == pytest.approx(0.5 * (a - c) / (a - 2 * b + c))
     assert health._peak_offset(np.array([1.0, 4.0, 1.0 + 1e-300]), 1) == pytest.approx(0.0, abs=1e-12)
-    # a line much higher on one side: the vertex is clipped to half a line
+    # a vertex further away than half a line (the line is no local maximum) is clipped to half a line
+    assert health._peak_offset(np.array([1.0, 2.0, 3.9]), 1) == 0.5
+    assert health._peak_offset(np.array([3.9, 2.0, 1.0]), 1) == -0.5
     assert health._peak_offset(np.array([1.0, 1.1, 1e-3]), 1) == pytest.approx(
-        max(-0.5, min(0.5, 0.5 * (0.0 - math.log(1e-3)) / (0.0 - 2 * math.log(1.1) + math.log(1e-3)))))
+        0.5 * (0.0 - math.log(1e-3)) / (0.0 - 2 * math.log(1.1) + math.log(1e-3)))
 
 
 def test_local_maxima_and_flanks_as_a_loop_computes_them():
@@ -285,3 +297,183 @@ def test_the_resolution_is_the_smallest_change_of_the_measured_position_across_c
     assert v["axes"]["x"]["position_resolution_m"] == pytest.approx(steps[steps > 1e-15].min(), rel=1e-9)
     assert v["axes"]["x"]["position_resolution_m"] == pytest.approx(0.5 * count, rel=1e-6)
     assert v["axes"]["y"]["position_resolution_m"] is None  # never moved
+
+
+# -- the envelope's edges -------------------------------------------------------------------------------------------
+def test_the_envelope_bins_from_the_first_sample_whenever_the_run_starts():
+    t = 5.0 + np.arange(60) * 2.0 ** -10  # bins of 2^-5 s: 32 samples each
+    a = np.arange(60, dtype=float)[::-1]
+    envelope = _Envelope(bin_s=2.0 ** -5, max_bins=64)
+    envelope.add(t, a)
+    assert envelope.t0 == 5.0
+    np.testing.assert_array_equal(envelope.peaks, [a[:32].max(), a[32:].max()])
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 9])
+def test_one_sample_past_the_last_bin_merges_the_bins(chunk):
+    """Nine samples, one per bin of 10 ms, at most 8 bins: the ninth makes the bins 20 ms wide, 5 of them."""
+    t = np.arange(9) * 0.01
+    a = np.array([5.0, 1.0, 2.0, 7.0, 3.0, 3.5, 0.5, 0.25, 4.0])
+    envelope = _Envelope(bin_s=0.01, max_bins=8)
+    for k in range(0, 9, chunk):
+        envelope.add(t[k:k + chunk], a[k:k + chunk])
+    assert envelope.bin_s == 0.02
+    np.testing.assert_array_equal(envelope.peaks, [5.0, 7.0, 3.5, 0.5, 4.0])
+
+
+def test_single_sample_chunks_give_the_envelope_of_the_whole():
+    t = np.arange(50) * 2.0 ** -8
+    a = np.random.default_rng(11).random(50)
+    whole, single = _Envelope(bin_s=2.0 ** -6, max_bins=8), _Envelope(bin_s=2.0 ** -6, max_bins=8)
+    whole.add(t, a)
+    for k in range(50):
+        single.add(t[k:k + 1], a[k:k + 1])
+    np.testing.assert_array_equal(single.peaks, whole.peaks)
+    assert single.bin_s == whole.bin_s and whole.peaks.size <= 8
+
+
+@pytest.mark.parametrize("bins", [4, 5, 7])
+def test_the_growth_of_a_few_bins(bins):
+    """Four bins are enough (all of them are used); from five on the last, perhaps partial, is left out, and the
+    window is at least four bins: the factor spans three bin widths."""
+    width = 2.0 ** -5
+    t = np.arange(32 * bins) * 2.0 ** -10
+    envelope = _Envelope(bin_s=width)
+    envelope.add(t, np.exp(2.0 * t))
+    rate, factor, last = envelope.growth()
+    used = bins if bins == 4 else bins - 1
+    n = max(4, math.ceil(used / 3))
+    assert rate == pytest.approx(2.0, rel=1e-9)
+    assert factor == pytest.approx(math.exp(2.0 * width * (n - 1)), rel=1e-9)
+    assert last == envelope.peaks[used - 1]
+
+
+def test_the_growth_is_fitted_over_the_last_third_only():
+    """Flat over the first two thirds of the bins, growing at 4/s over the last third: the rate is 4/s."""
+    width = 2.0 ** -5
+    t = np.arange(32 * 31) * 2.0 ** -10  # 31 bins: the last (30 full ones used) third starts at bin 20
+    start = 20 * width
+    a = np.where(t < start, 1.0, np.exp(4.0 * (t - start + 2.0 ** -10)))
+    envelope = _Envelope(bin_s=width)
+    envelope.add(t, a)
+    assert envelope.growth()[0] == pytest.approx(4.0, rel=1e-9)
+
+
+def test_a_reference_standing_still_leaves_the_error_growth_alone():
+    t = np.arange(1200) * 2.0 ** -10
+    error, still = _Envelope(bin_s=2.0 ** -5), _Envelope(bin_s=2.0 ** -5)
+    error.add(t, 1e-5 * np.exp(3.0 * t))
+    still.add(t, np.zeros(t.size))
+    assert error.growth(still)[0] == pytest.approx(3.0, rel=1e-9)
+
+
+# -- the monitor's edges --------------------------------------------------------------------------------------------
+def test_the_spectrum_segment_is_two_seconds_within_16_samples_and_the_run():
+    for step_s, total, segment in ((1e-3, 10, 16), (1e-3, 16, 16), (1e-3, 17, 17), (1e-3, 100, 100),
+                                   (1e-3, 10 ** 6, 2000), (1e-6, 10 ** 7, 1 << 16), (0.5, 100, 16)):
+        m = HealthMonitor(step_s, total, {"x": 10.0, "y": 10.0})
+        assert m._error_spectrum["x"].segment == segment
+        assert m._reference_spectrum["y"].segment == segment
+
+
+def test_an_empty_run_has_a_verdict_without_figures():
+    v = HealthMonitor(STEP_S, 1000, {"x": 10.0, "y": 10.0}).verdict()
+    assert v["status"] == "healthy" and v["warnings"] == [] and v["start_offset_m"] is None
+    assert v["error_growth_rate_1_s"] is None and v["axes"]["x"]["error_rms_m"] is None
+    assert v["axes"]["x"]["saturation_fraction"] is None and v["axes"]["x"]["oscillation"] is None
+
+
+def test_a_short_run_has_no_growth_rate():
+    t, x_ref, y_ref = _line_run(50)  # 50 ms: fewer than four bins of 20 ms
+    m = HealthMonitor(STEP_S, 50, {"x": 10.0, "y": 10.0})
+    m.add(t, x_ref, y_ref, np.full(50, 1e-6), np.zeros(50))
+    v = m.verdict()
+    assert v["error_growth_rate_1_s"] is None
+    assert v["axes"]["x"]["error_rms_m"] == pytest.approx(1e-6, rel=1e-12)
+
+
+def test_the_reference_speed_is_streamed_across_chunks():
+    """The speed envelope holds the peak of |dr/dt| per bin, 0 at the first sample, whatever the chunks."""
+    t = np.arange(400) * 2.0 ** -10
+    x_ref = 0.02 * np.cos(3.0 * t ** 2) + 0.001
+    y_ref = 0.01 * np.sin(2.0 * t) - 0.002
+    speed = np.concatenate(([0.0], np.hypot(np.diff(x_ref), np.diff(y_ref)) / 2.0 ** -10))
+    index = np.floor(t / 0.02).astype(int)
+    expected = [speed[index == k].max() for k in range(index.max() + 1)]
+    for chunk in (1, 7, 400):
+        m = HealthMonitor(2.0 ** -10, 400, {"x": 10.0, "y": 10.0})
+        for k in range(0, 400, chunk):
+            m.add(t[k:k + chunk], x_ref[k:k + chunk], y_ref[k:k + chunk], np.zeros(len(t[k:k + chunk])),
+                  np.zeros(len(t[k:k + chunk])))
+        np.testing.assert_allclose(m._speed.peaks, expected, rtol=1e-12, atol=0.0)
+
+
+def test_an_error_that_grows_with_the_reference_speed_is_no_divergence():
+    """The reference speeds up at 5/s and the error grows with it (a lag): against the speed it does not grow;
+    alone it would (a factor of 27 over the last third, to 30 % of the path)."""
+    t = np.arange(2000) * STEP_S
+    x_ref = 1e-4 * np.exp(5.0 * t)
+    e = 0.3 * 0.04 * np.exp(5.0 * (t - t[-1]))
+    m = HealthMonitor(STEP_S, t.size, {"x": 10.0, "y": 10.0}, path_size_m=0.04)
+    m.add(t, x_ref, np.zeros(t.size), e, np.zeros(t.size))
+    v = m.verdict()
+    assert v["status"] == "healthy"
+    assert m._envelope.growth()[0] == pytest.approx(5.0, rel=1e-3)  # the error alone
+
+
+def test_a_saturated_run_that_diverges_reports_the_divergence_first():
+    """Growth at 8/s, the X command at its limit throughout, the contour error beyond the path: the divergence by
+    growth, then by the contour error, then the saturation; each reason once among the warnings."""
+    t = np.arange(2000) * STEP_S
+    size = 0.04
+    e = 0.3 * size * np.exp(8.0 * (t - t[-1]))
+    m = HealthMonitor(STEP_S, t.size, {"x": 10.0, "y": 10.0}, path_size_m=size)
+    m.add(t, np.linspace(0.0, 0.01, t.size), np.zeros(t.size), e, np.zeros(t.size), u_x=np.full(t.size, -10.0),
+          u_y=np.zeros(t.size), contour_error_m=1.5 * size * t / t[-1])
+    v = m.verdict()
+    rate, factor, last = m._envelope.growth(m._speed)
+    assert v["status"] == "diverged"
+    assert [r.split(" ")[1] for r in v["reasons"]] == ["tracking", "contour", "x"]
+    assert v["reasons"][0] == (f"the tracking error grew by a factor of {factor:.3g} at {rate:.3g}/s until the end "
+                               f"of the run, to {last * 1e3:.4g} mm: the loop diverged")
+    assert sorted(v["warnings"]) == sorted(v["reasons"])
+
+
+def test_the_oscillation_between_spectral_lines_and_its_warning():
+    """A sine 0.4 lines above line 60 of the 2 s segment (30.2 Hz): the parabola through the log amplitudes puts it
+    within a twentieth of a line; the warning states it in Hz and um."""
+    t = np.arange(6000) * STEP_S
+    amplitude = 20e-6
+    e_x = 1e-4 * np.sin(2 * math.pi * 0.4 * t) + amplitude * np.sin(2 * math.pi * 30.2 * t)
+    m = HealthMonitor(STEP_S, t.size, {"x": 10.0, "y": 10.0}, path_size_m=0.04)
+    m.add(t, 0.02 * np.cos(2 * math.pi * 0.4 * t), 0.02 * np.sin(2 * math.pi * 0.4 * t), e_x, np.zeros(t.size))
+    v = m.verdict()
+    osc = v["axes"]["x"]["oscillation"]
+    assert osc["frequency_resolution_Hz"] == pytest.approx(0.5, rel=1e-12)
+    assert osc["frequency_Hz"] == pytest.approx(30.2, abs=0.025)
+    assert (f"the x error oscillates at {osc['frequency_Hz']:.3g} Hz ({osc['amplitude_m'] * 1e6:.3g} um amplitude)"
+            in v["warnings"][0])
+    assert osc["amplitude_m"] == pytest.approx(amplitude, rel=0.2)
+
+
+def test_the_resolution_floor_scales_with_the_path():
+    """Changes below 1e-9 of the path's size are rounding: with a 0.5 m path, 5e-10 m is not a step, 1e-9 m is."""
+    t, x_ref, y_ref = _line_run(4)
+    m = HealthMonitor(STEP_S, 4, {"x": 10.0, "y": 10.0}, path_size_m=0.5)
+    m.add(t, x_ref, y_ref, np.zeros(4), np.zeros(4), x=np.array([0.0, 5e-10, 5e-10, 1.5e-9]), y=np.zeros(4))
+    assert m.verdict()["axes"]["x"]["position_resolution_m"] == pytest.approx(1e-9, rel=1e-6)
+
+
+def test_the_resolution_across_single_sample_chunks_and_a_chunk_edge():
+    """Steps of 3 um within the chunks and of 1 um across their edge: 1 um."""
+    chunks = [np.array([0.0, 3.0, 6.0, 9.0]) * 1e-6, np.array([10.0, 13.0, 16.0]) * 1e-6]
+    m = HealthMonitor(STEP_S, 7, {"x": 10.0, "y": 10.0})
+    for k, position in enumerate(chunks):
+        t = (np.arange(position.size) + 4 * k) * STEP_S
+        m.add(t, t, t, np.zeros(position.size), np.zeros(position.size), x=position, y=position)
+    assert m.verdict()["axes"]["x"]["position_resolution_m"] == pytest.approx(1e-6, rel=1e-9)
+    single = HealthMonitor(STEP_S, 7, {"x": 10.0, "y": 10.0})
+    for k, value in enumerate(np.concatenate(chunks)):
+        one = np.array([k * STEP_S])
+        single.add(one, one, one, np.zeros(1), np.zeros(1), x=np.array([value]), y=np.array([value]))
+    assert single.verdict()["axes"]["x"]["position_resolution_m"] == pytest.approx(1e-6, rel=1e-9)
