@@ -49,9 +49,10 @@ TARGETS: dict[str, list[str]] = {
                                "tests/test_controllers_circle.py"],
     "controllers/_blocks.py": ["tests/test_controllers_presets.py", "tests/test_controllers_dual.py",
                                "tests/test_controllers_circle.py"],
-    "native/fast_loop.c": ["tests/test_saturation.py", "tests/test_fast_loop_closed_form.py", "tests/test_fast_loop.py"],
+    "native/fast_loop.c": ["tests/test_fast_loop_closed_form.py", "tests/test_saturation.py", "tests/test_fast_loop.py"],
     "native/csv_format.c": ["tests/test_csv_format.py"],
-    "fmus/xytable/model.c": ["tests/test_fmu_accuracy.py"],
+    "fmus/xytable/model.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_accuracy.py"],
+    "fmus/framework/fmu_core.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_calls.py"],
 }
 
 
@@ -207,7 +208,8 @@ def c_mutants(text: str) -> list[tuple[int, str, str]]:
     return mutants
 
 
-def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: int | None = None) -> Outcome:
+def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: int | None = None,
+          only: list[int] | None = None) -> Outcome:
     """Each mutant of a C source: copy, rebuild (the native library is compiled on first use; the FMU by
     ``cosim build-fmu``), run the tests; a failing test or build kills it."""
     source = _source(module)
@@ -215,6 +217,8 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: 
     mutants = list(enumerate(c_mutants(text)))[:limit] if limit else list(enumerate(c_mutants(text)))
     if sample and sample < len(mutants):  # evenly spread over the file, the same ones every time
         mutants = [mutants[round(k * (len(mutants) - 1) / max(sample - 1, 1))] for k in range(sample)]
+    if only is not None:  # the mutants of these numbers (the last field of a mutant's name)
+        mutants = [m for m in mutants if m[0] in set(only)]
     outcome = Outcome(module)
     started = time.perf_counter()
     root = Path(tempfile.mkdtemp(prefix="cosim-mutation-c-"))
@@ -246,8 +250,8 @@ def _c_verdict(root: Path, module: str, tests: list[str]) -> str:
                                 "sys.exit(native.library() is None)"], cwd=repo, env=env, capture_output=True)
         if built.returncode != 0:
             return "killed"
-    if module.startswith("fmus/"):
-        model = repo / Path(module).parent
+    if module.startswith("fmus/"):  # the framework is built into the bundled model
+        model = repo / ("fmus/xytable" if module.startswith("fmus/framework/") else Path(module).parent)
         built = subprocess.run([sys.executable, "-m", "cosim.cli", "build-fmu", str(model), "--out",
                                 str(repo / "fmus" / f"{model.name}.fmu")], cwd=repo, env=env, capture_output=True)
         if built.returncode != 0:
@@ -294,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="parallel mutants (Python modules; default: the cores)")
     parser.add_argument("--limit", type=int, help="C: only the first N mutants")
     parser.add_argument("--sample", type=int, help="C: N mutants spread evenly over the file")
+    parser.add_argument("--only", type=lambda text: [int(k) for k in text.split(",")],
+                        help="C: only the mutants of these numbers (e.g. 12,40: the survivors of a run)")
     parser.add_argument("--keep", action="store_true", help="keep the scratch copy (to look at a survivor)")
     parser.add_argument("--json", type=Path, help="also write the outcomes as JSON")
     args = parser.parse_args(argv)
@@ -309,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"none of the tests of {module} exists")
         print(f"{module}: mutating against {', '.join(tests)}", flush=True)
         if module.endswith(".c"):
-            outcomes.append(run_c(module, tests, args.limit, args.keep, args.sample))
+            outcomes.append(run_c(module, tests, args.limit, args.keep, args.sample, args.only))
         else:
             outcomes.append(run_python(module, tests, args.max_children, args.keep))
         print(report(outcomes[-1:]), flush=True)
