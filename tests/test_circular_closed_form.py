@@ -243,3 +243,39 @@ def test_the_correlation_length_of_white_and_of_slow_residuals():
     assert circular._correlation_length(slow) == _autocorrelation_length(slow)
     assert circular._correlation_length(np.ones(10)) == 1.0  # no power
     assert circular._correlation_length(np.array([1.0, -1.0, 1.0])) == 1.0  # too short
+
+
+# -- what cannot be evaluated -------------------------------------------------------------------------------------
+def test_a_least_squares_circle_needs_three_points_off_a_line():
+    with pytest.raises(ValueError, match="at least 3 points"):
+        circular.least_squares_circle(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    with pytest.raises(ValueError, match="at least 3 points"):
+        circular.least_squares_circle(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0]))
+    for x, y in ((np.zeros(5), np.zeros(5)), (np.arange(5.0), 2 * np.arange(5.0) + 1)):
+        with pytest.raises(ValueError, match="on a line"):
+            circular.least_squares_circle(x, y)
+    bent = np.arange(5.0)  # a line bent by 1e-12 of its length: a circle a million times its size
+    with pytest.raises(ValueError, match="on a line"):
+        circular.least_squares_circle(bent, 1e-12 * (bent - 2.0) ** 2)
+
+
+def test_diagnostics_refuse_short_traces_and_zones_that_leave_too_little():
+    cw, ccw, _, _ = both_paths()
+    short = CircleTrace(ccw.t_s[:15], ccw.x_m[:15], ccw.y_m[:15], 1, FEED)
+    with pytest.raises(ValueError, match="at least 16 samples"):
+        diagnose([cw, short], Circle(0.0, 0.0, R))
+    with pytest.raises(ValueError, match="at least 16 samples"):
+        diagnose([], Circle(0.0, 0.0, R))
+    with pytest.raises(ValueError, match=r"reversal zones \(-40 to \+50 deg\) leave too few samples"):
+        diagnose([cw, ccw], Circle(0.0, 0.0, R), reversal_zone_deg=(40.0, 50.0))
+
+
+def test_a_reversal_the_trace_does_not_pass_has_no_spike():
+    """An arc from 120 to 150 deg passes no reversal window (5 deg before to 45 deg after, along the travel) but
+    that of 90 deg: the other three spikes are NaN."""
+    _, ccw, _, _ = both_paths()
+    arc = (np.arange(ccw.t_s.size) % SAMPLES >= 1200) & (np.arange(ccw.t_s.size) % SAMPLES < 1500)
+    arc &= np.arange(ccw.t_s.size) < SAMPLES
+    trace = CircleTrace(ccw.t_s[arc], ccw.x_m[arc], ccw.y_m[arc], 1, FEED)
+    spikes = circular._spikes(trace, circular.polar(trace.x_m, trace.y_m, (0.0, 0.0))[0], np.zeros(arc.sum()))
+    assert [math.isnan(s.height_um) for s in spikes] == [True, False, True, True]
