@@ -279,3 +279,54 @@ def test_a_reversal_the_trace_does_not_pass_has_no_spike():
     trace = CircleTrace(ccw.t_s[arc], ccw.x_m[arc], ccw.y_m[arc], 1, FEED)
     spikes = circular._spikes(trace, circular.polar(trace.x_m, trace.y_m, (0.0, 0.0))[0], np.zeros(arc.sum()))
     assert [math.isnan(s.height_um) for s in spikes] == [True, False, True, True]
+
+
+# -- cyclic error, propagation, resolution -----------------------------------------------------------------------
+def test_a_cyclic_error_of_each_axis_is_read_at_its_amplitude():
+    """Round paths whose X reads 0.7 um cos + 0.4 um sin of 2 pi x / 5 mm too far, and Y 0.5 um sin of 2 pi y / 5 mm:
+    the amplitudes are hypot(0.7, 0.4) and 0.5 um, and the fit leaves nothing."""
+    period = 0.005
+    traces = []
+    for direction in (-1, 1):
+        trace, _ = path(direction, 0.0, [0.0, 0.0])
+        x, y = trace.x_m, trace.y_m
+        wx, wy = 2 * math.pi * x / period, 2 * math.pi * y / period
+        x = x + 0.7e-6 * np.cos(wx) + 0.4e-6 * np.sin(wx)
+        y = y + 0.5e-6 * np.sin(wy)
+        traces.append(CircleTrace(trace.t_s, x, y, direction, FEED))
+    d = diagnose(traces, Circle(0.0, 0.0, R), cyclic_period_m=period)
+    assert d.cyclic_period_mm == pytest.approx(5.0)
+    assert d.cyclic_error_x_um == pytest.approx(math.hypot(0.7, 0.4), rel=2e-3)
+    assert d.cyclic_error_y_um == pytest.approx(0.5, rel=2e-3)
+    assert d.residual_rms_um < 2e-3
+    plain = diagnose(traces, Circle(0.0, 0.0, R))
+    assert plain.cyclic_error_x_um is None and plain.cyclic_period_mm is None
+
+
+def test_propagation_of_a_nonlinear_function_is_its_first_order_sigma():
+    """f(v) = v0^2 v1 at (3, -2) with covariance [[0.04, 0.01], [0.01, 0.09]]: grad = (2 v0 v1, v0^2)."""
+    values, cov = np.array([3.0, -2.0]), np.array([[0.04, 0.01], [0.01, 0.09]])
+    gradient = np.array([2 * 3.0 * -2.0, 9.0])
+    expected = math.sqrt(gradient @ cov @ gradient)
+    assert circular._propagate(lambda v: v[0] ** 2 * v[1], values, cov) == pytest.approx(expected, rel=1e-5)
+    assert circular._propagate(lambda v: v[0] ** 2 * v[1], [3, -2], cov) == pytest.approx(expected, rel=1e-5)
+    small = np.array([2e-4, 1.0])  # a small value gets a step relative to itself
+    grad_small = np.array([2 * 2e-4, 4e-8])
+    assert circular._propagate(lambda v: v[0] ** 2 * v[1], small, cov) == pytest.approx(
+        math.sqrt(grad_small @ cov @ grad_small), rel=1e-4)
+
+
+def test_what_resolves_a_diagnostic_at_the_edges_of_its_criteria():
+    resolution = circular._resolution
+    assert resolution(math.nan, 1.0, "squareness_um_per_m") is None
+    # lost motion: negative beyond its 3 sigma and the 1 um floor is not physical; exactly at it, it is resolved
+    reason = resolution(-2.5, 0.4, "backlash_x_um")
+    assert reason.startswith("negative lost motion (-2.5 ± 1.2 µm, 3 sigma) is not physical")
+    assert resolution(-1.75, 0.25, "backlash_y_um") is None
+    assert resolution(-2.0, 0.4, "backlash_x_um").startswith("the ballbar model does not fit well enough: -2 ± 1.2")
+    # the rest: 3 sigma above half the value (and the unit's floor) is not resolved; exactly half is
+    assert resolution(1.0, 0.15, "servo_mismatch_ms") is None
+    assert resolution(1.0, 0.18, "servo_mismatch_ms").startswith("the ballbar model does not fit well enough: 1 ± 0.54")
+    assert resolution(2.0, 1.0 / 3.0, "servo_mismatch_ms") is None
+    assert resolution(0.0, 0.6, "squareness_um_per_m") is None  # 3 sigma within the 2 um/m floor
+    assert resolution(0.0, 0.7, "squareness_um_per_m") is not None
