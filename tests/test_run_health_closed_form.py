@@ -321,6 +321,16 @@ def test_one_sample_past_the_last_bin_merges_the_bins(chunk):
     np.testing.assert_array_equal(envelope.peaks, [5.0, 7.0, 3.5, 0.5, 4.0])
 
 
+def test_bins_merge_from_the_first_sample_of_a_late_run():
+    t = 5.0 + np.arange(9) * 2.0 ** -6  # the test above, 5 s later
+    a = np.array([5.0, 1.0, 2.0, 7.0, 3.0, 3.5, 0.5, 0.25, 4.0])
+    envelope = _Envelope(bin_s=2.0 ** -6, max_bins=8)
+    envelope.add(t[:8], a[:8])
+    envelope.add(t[8:], a[8:])
+    assert envelope.bin_s == 2.0 ** -5
+    np.testing.assert_array_equal(envelope.peaks, [5.0, 7.0, 3.5, 0.5, 4.0])
+
+
 def test_single_sample_chunks_give_the_envelope_of_the_whole():
     t = np.arange(50) * 2.0 ** -8
     a = np.random.default_rng(11).random(50)
@@ -412,13 +422,14 @@ def test_an_error_that_grows_with_the_reference_speed_is_no_divergence():
     """The reference speeds up at 5/s and the error grows with it (a lag): against the speed it does not grow;
     alone it would (a factor of 27 over the last third, to 30 % of the path)."""
     t = np.arange(2000) * STEP_S
-    x_ref = 1e-4 * np.exp(5.0 * t)
+    x_ref = 1e-6 * np.exp(5.0 * t)  # to 22 mm: the path's size stays the given 40 mm
     e = 0.3 * 0.04 * np.exp(5.0 * (t - t[-1]))
     m = HealthMonitor(STEP_S, t.size, {"x": 10.0, "y": 10.0}, path_size_m=0.04)
     m.add(t, x_ref, np.zeros(t.size), e, np.zeros(t.size))
     v = m.verdict()
-    assert v["status"] == "healthy"
-    assert m._envelope.growth()[0] == pytest.approx(5.0, rel=1e-3)  # the error alone
+    assert v["status"] == "healthy" and v["path_size_m"] == 0.04
+    rate, factor, last = m._envelope.growth()  # the error alone
+    assert rate == pytest.approx(5.0, rel=1e-3) and factor > 10.0 and last > 0.25 * 0.04
 
 
 def test_a_saturated_run_that_diverges_reports_the_divergence_first():
