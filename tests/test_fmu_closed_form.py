@@ -42,8 +42,9 @@ def test_the_steady_speed_under_a_held_command_is_k_u_over_b(u_x, u_y):
 
 
 def test_a_load_torque_shifts_the_steady_speed_by_d_over_b():
-    prm = start_values()
-    plant = _rigid()
+    """Also with a drive wired the other way (K_x < 0 is in its range) and another torque constant on Y."""
+    prm = start_values() | {"K_x": -0.49, "K_y": 0.6}
+    plant = _rigid(K_x=-0.49, K_y=0.6)
     _settle(plant, 1.0, u_x=2.0, u_y=0.0, d_x=-0.3, d_y=0.2)
     omega_x, omega_y = plant.get("omega_x", "omega_y")
     assert omega_x == pytest.approx((prm["K_x"] * 2.0 - 0.3) / prm["B_x"], rel=1e-6)
