@@ -183,3 +183,33 @@ def test_the_communication_point_is_checked_within_its_tolerance():
         assert status_ok is expected_ok
         if not expected_ok:
             assert any("currentCommunicationPoint" in m for m in plant.errors())
+
+
+@pytest.mark.parametrize("effects", [{"compliance": True, "inertial_coupling": False},
+                                     {"compliance": False, "inertial_coupling": True}])
+def test_a_table_heavier_than_the_axis_inertia_is_refused_with_either_effect(effects):
+    """m_x (lead / 2 pi)^2 must stay below J_x when the table's mass enters the model (either effect)."""
+    prm = start_values()
+    p = prm["lead"] / TWO_PI
+    plant = Plant({**QUIET, **effects, "m_x": 1.01 * prm["J_x"] / (p * p), "m_y": 1.0}, initialize=False)
+    plant.fmu.enterInitializationMode()
+    with pytest.raises(Exception):
+        plant.fmu.exitInitializationMode()
+    assert any("must be less than J_x" in m for m in plant.errors())
+
+
+@pytest.mark.parametrize("omega_h, warned", [(0.45, False), (0.55, True)])
+def test_a_coarse_internal_step_is_warned_of_at_half_a_radian_of_the_screw_mode(omega_h, warned):
+    """Without friction the fastest mode is the screw's, w^2 = k (p^2 / (J - m p^2) + 1 / m); the FMU warns when
+    w h > 0.5."""
+    prm = start_values()
+    p = prm["lead"] / TWO_PI
+    rates = [math.sqrt(prm[f"k_screw_{a}"] * (p * p / (prm[f"J_{a}"] - prm[f"m_{a}"] * p * p) + 1 / prm[f"m_{a}"]))
+             for a in "xy"]
+    messages: list = []
+    h = omega_h / max(rates)
+    Plant({**QUIET, "friction": False, "internal_step": h}, messages=messages)
+    coarse = [m for _, _, m in messages if "is coarse for the fastest" in m]
+    assert bool(coarse) is warned
+    for axis, rate in zip("xy", rates):  # each axis whose own w h passes 0.5, with its w
+        assert any(f"fastest {axis} mode ({rate:.6g} rad/s)" in m for m in coarse) is (rate * h > 0.5)
