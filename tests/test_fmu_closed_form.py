@@ -35,10 +35,12 @@ def test_the_steady_speed_under_a_held_command_is_k_u_over_b(u_x, u_y):
     prm = start_values()
     plant = _rigid(saturation=True)
     _settle(plant, 1.0, u_x=u_x, u_y=u_y, d_x=0.0, d_y=0.0)
-    omega = plant.get("omega_x", "omega_y")
+    omega, theta = plant.get("omega_x", "omega_y"), plant.get("theta_x", "theta_y")
     for k, (a, u) in enumerate((("x", u_x), ("y", u_y))):
         applied = max(-prm["u_max"], min(prm["u_max"], u))
         assert omega[k] == pytest.approx(prm[f"K_{a}"] * applied / prm[f"B_{a}"], rel=1e-6)
+    _settle(plant, 0.1, u_x=u_x, u_y=u_y, d_x=0.0, d_y=0.0)  # at the steady speed the angle grows as w t
+    np.testing.assert_allclose(plant.get("theta_x", "theta_y") - theta, 0.1 * omega, rtol=1e-6)
 
 
 def test_a_load_torque_shifts_the_steady_speed_by_d_over_b():
@@ -61,7 +63,9 @@ def test_friction_at_a_steady_slide_takes_its_sliding_force_off_the_drive():
     p = prm["lead"] / TWO_PI
     plant = _rigid(friction=True, internal_step=1e-5)
     _settle(plant, 1.0, u_x=-4.0, u_y=3.0, d_x=0.0, d_y=0.0)
-    omega = plant.get("omega_x", "omega_y")
+    omega, theta = plant.get("omega_x", "omega_y"), plant.get("theta_x", "theta_y")
+    _settle(plant, 0.1, u_x=-4.0, u_y=3.0, d_x=0.0, d_y=0.0)
+    np.testing.assert_allclose(plant.get("theta_x", "theta_y") - theta, 0.1 * omega, rtol=1e-6)
     for k, (a, u) in enumerate((("x", -4.0), ("y", 3.0))):
         def g(v):
             return prm[f"F_c_{a}"] + (prm[f"F_s_{a}"] - prm[f"F_c_{a}"]) / (1 + (v / prm[f"v_s_{a}"]) ** 2)
@@ -87,6 +91,19 @@ def test_the_screw_deflects_by_the_friction_over_its_stiffness_plus_half_the_bac
         lead_m = p * theta[k] - s[k]
         assert lead_m == pytest.approx(math.copysign(g / prm[f"k_screw_{a}"] + prm[f"backlash_{a}"] / 2, v),
                                        rel=1e-5)
+
+
+def test_the_linear_step_at_the_edge_of_its_series_is_exact_to_its_last_term():
+    """B h / J = 0.99e-3, just inside the series branch: from rest theta = T/J (e^-ah - 1 + ah) / a^2, to 2e-12 (the
+    series' last kept term is 1.6e-11 of it)."""
+    prm = start_values()
+    a = prm["B_x"] / prm["J_x"]
+    h = 0.99e-3 / a
+    plant = Plant({**QUIET, "nonlinear": False})
+    plant.step(h, u_x=2.5, u_y=0.0, d_x=0.0, d_y=0.0)
+    torque = prm["K_x"] * 2.5
+    expected = torque / prm["J_x"] * (math.expm1(-a * h) + a * h) / (a * a)
+    assert plant.get("theta_x")[0] == pytest.approx(expected, rel=2e-12)
 
 
 @pytest.mark.parametrize("h", [1e-5, 2e-3])
