@@ -230,3 +230,21 @@ def test_a_coarse_internal_step_is_warned_of_at_half_a_radian_of_the_screw_mode(
     assert bool(coarse) is warned
     for axis, rate in zip("xy", rates):  # each axis whose own w h passes 0.5, with its w
         assert any(f"fastest {axis} mode ({rate:.6g} rad/s)" in m for m in coarse) is (rate * h > 0.5)
+
+
+def test_a_warning_of_the_model_check_does_not_stop_the_initialisation():
+    """Backlash on with compliance off is a warning (backlash acts in the screw): the FMU initialises and runs."""
+    messages: list = []
+    plant = Plant({**QUIET, "compliance": False, "backlash": True}, messages=messages)
+    assert any("with compliance = false it is ignored" in m for _, _, m in messages)
+    plant.step(1e-3, u_x=1.0, u_y=0.0, d_x=0.0, d_y=0.0)
+    assert plant.get("omega_x")[0] > 0.0
+
+
+def test_the_value_reference_one_past_the_last_is_unknown():
+    plant = Plant(dict(QUIET))
+    last = max(v.valueReference for v in plant.variables.values())
+    assert plant.fmu.getReal([last]) is not None
+    with pytest.raises(Exception):
+        plant.fmu.getReal([last + 1])
+    assert any(f"value reference {last + 1}" in m for m in plant.errors())
