@@ -248,3 +248,13 @@ def test_the_value_reference_one_past_the_last_is_unknown():
     with pytest.raises(Exception):
         plant.fmu.getReal([last + 1])
     assert any(f"value reference {last + 1}" in m for m in plant.errors())
+
+
+def test_a_step_may_end_at_the_stop_time_but_not_after_it():
+    plant = Plant(dict(QUIET), initialize=False)
+    plant.fmu.setupExperiment(startTime=0.0, stopTime=0.01)
+    plant.initialize()
+    _settle(plant, 0.01, u_x=0.0, u_y=0.0, d_x=0.0, d_y=0.0)  # ten steps of 1 ms end at t = 0.01 s
+    with pytest.raises(Exception):
+        plant.fmu.doStep(plant.time, 1e-3)
+    assert any("ends after stopTime" in m for m in plant.errors())
