@@ -229,7 +229,7 @@ def test_the_squareness_uncertainty_of_a_lobed_path_in_closed_form():
     n = grid.size
     assert n == SAMPLES
     length = _autocorrelation_length(a * np.cos(6 * grid))
-    assert sigma == pytest.approx(math.sqrt(a * a * n / 2 / (n - 4) * length * 2 / (R * R * n)), rel=1e-6)
+    assert sigma == pytest.approx(math.sqrt(a * a * n / 2 / (n - 4) * length * 2 / (R * R * n)), rel=1e-6, abs=0.0)
     assert estimate == pytest.approx(0.0, abs=1e-12)
     d = diagnose([cw, ccw], nominal)
     assert d.uncertainty_um["squareness_um_per_m"] == pytest.approx(sigma * 1e6, rel=1e-12)

@@ -103,7 +103,7 @@ def test_the_linear_step_at_the_edge_of_its_series_is_exact_to_its_last_term():
     plant.step(h, u_x=2.5, u_y=0.0, d_x=0.0, d_y=0.0)
     torque = prm["K_x"] * 2.5
     expected = torque / prm["J_x"] * (math.expm1(-a * h) + a * h) / (a * a)
-    assert plant.get("theta_x")[0] == pytest.approx(expected, rel=2e-12)
+    assert plant.get("theta_x")[0] == pytest.approx(expected, rel=2e-12, abs=0.0)
 
 
 @pytest.mark.parametrize("h", [1e-5, 2e-3])

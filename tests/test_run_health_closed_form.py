@@ -196,16 +196,16 @@ def test_the_per_axis_figures_of_a_hand_built_run():
     m.add(t[:1234], x_ref[:1234], y_ref[:1234], e_x[:1234], e_y[:1234], contour_error_m=contour[:1234])
     m.add(t[1234:], x_ref[1234:], y_ref[1234:], e_x[1234:], e_y[1234:], contour_error_m=contour[1234:])
     v = m.verdict()
-    assert v["path_size_m"] == pytest.approx(0.05, rel=1e-12)
-    assert v["axes"]["x"]["error_rms_m"] == pytest.approx(math.sqrt(np.mean(e_x ** 2)), rel=1e-12)
-    assert v["axes"]["y"]["error_rms_m"] == pytest.approx(math.sqrt(np.mean(e_y ** 2)), rel=1e-12)
+    assert v["path_size_m"] == pytest.approx(0.05, rel=1e-12, abs=0.0)
+    assert v["axes"]["x"]["error_rms_m"] == pytest.approx(math.sqrt(np.mean(e_x ** 2)), rel=1e-12, abs=0.0)
+    assert v["axes"]["y"]["error_rms_m"] == pytest.approx(math.sqrt(np.mean(e_y ** 2)), rel=1e-12, abs=0.0)
     assert v["axes"]["x"]["error_peak_m"] == np.max(np.abs(e_x))
     assert v["axes"]["y"]["error_peak_m"] == np.max(np.abs(e_y))
-    assert v["peak_tracking_error_m"] == pytest.approx(np.max(np.hypot(e_x, e_y)), rel=1e-15)
-    assert v["peak_tracking_error_fraction"] == pytest.approx(np.max(np.hypot(e_x, e_y)) / 0.05, rel=1e-12)
+    assert v["peak_tracking_error_m"] == pytest.approx(np.max(np.hypot(e_x, e_y)), rel=1e-15, abs=0.0)
+    assert v["peak_tracking_error_fraction"] == pytest.approx(np.max(np.hypot(e_x, e_y)) / 0.05, rel=1e-12, abs=0.0)
     assert v["peak_contour_error_m"] == 3e-4  # the magnitude, the NaN left out
     assert v["peak_contour_error_fraction"] == pytest.approx(3e-4 / 0.05)
-    assert v["start_offset_m"] == pytest.approx(math.hypot(e_x[0], e_y[0]), rel=1e-15)
+    assert v["start_offset_m"] == pytest.approx(math.hypot(e_x[0], e_y[0]), rel=1e-15, abs=0.0)
     assert v["axes"]["x"]["command_limit_V"] == 10.0 and v["axes"]["y"]["command_limit_V"] == 5.0
     assert v["axes"]["x"]["saturation_fraction"] == 0.0  # a limit, no commands given
     assert v["axes"]["x"]["position_resolution_m"] is None  # no positions given
@@ -280,7 +280,7 @@ def test_the_start_offset_threshold_at_its_edge():
         f[0] = 0.8 * offset_m
         m.add(t, x_ref, y_ref, e, f)
         v = m.verdict()
-        assert v["start_offset_m"] == pytest.approx(offset_m, rel=1e-12)
+        assert v["start_offset_m"] == pytest.approx(offset_m, rel=1e-12, abs=0.0)
         assert bool(v["warnings"]) is warned
 
 
@@ -399,7 +399,7 @@ def test_a_short_run_has_no_growth_rate():
     m.add(t, x_ref, y_ref, np.full(50, 1e-6), np.zeros(50))
     v = m.verdict()
     assert v["error_growth_rate_1_s"] is None
-    assert v["axes"]["x"]["error_rms_m"] == pytest.approx(1e-6, rel=1e-12)
+    assert v["axes"]["x"]["error_rms_m"] == pytest.approx(1e-6, rel=1e-12, abs=0.0)
 
 
 def test_the_reference_speed_is_streamed_across_chunks():
