@@ -258,3 +258,15 @@ def test_a_step_may_end_at_the_stop_time_but_not_after_it():
     with pytest.raises(Exception):
         plant.fmu.doStep(plant.time, 1e-3)
     assert any("ends after stopTime" in m for m in plant.errors())
+
+
+def test_static_friction_alone_holds_an_axis_below_breakaway():
+    """F_c_y = 0, F_s_y = 10 N: friction is on (F_s > 0) and holds a drive torque below p F_s; without it the
+    axis would turn at K u / B."""
+    prm = start_values()
+    p = prm["lead"] / TWO_PI
+    u_y = 0.5 * p * 10.0 / prm["K_y"]  # half the breakaway torque
+    plant = _rigid(friction=True, F_c_y=0.0, F_s_y=10.0)
+    _settle(plant, 0.5, u_x=0.0, u_y=u_y, d_x=0.0, d_y=0.0)
+    omega_y = plant.get("omega_y")[0]
+    assert abs(omega_y) < 1e-3 * prm["K_y"] * u_y / prm["B_y"]
