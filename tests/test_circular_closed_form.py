@@ -167,8 +167,9 @@ def test_a_spike_below_the_floor_has_no_length():
 
 # -- the pieces of the fit -----------------------------------------------------------------------------------------
 def _ellipse_points(cx, cy, q, n=400):
-    """Points on {p : (p - c)^T Q^-1 (p - c) = 1}: c + L (cos a, sin a) with L L^T = Q."""
-    a = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    """Points on {p : (p - c)^T Q^-1 (p - c) = 1}: c + L (cos a, sin a) with L L^T = Q, crowded towards a = 0 so
+    that their mean is not the centre."""
+    a = 2 * math.pi * (np.arange(n) / n) ** 1.5
     lower = np.linalg.cholesky(q)
     p = lower @ np.vstack([np.cos(a), np.sin(a)])
     return cx + p[0], cy + p[1]
