@@ -280,6 +280,9 @@ def test_a_reversal_the_trace_does_not_pass_has_no_spike():
     trace = CircleTrace(ccw.t_s[arc], ccw.x_m[arc], ccw.y_m[arc], 1, FEED)
     spikes = circular._spikes(trace, circular.polar(trace.x_m, trace.y_m, (0.0, 0.0))[0], np.zeros(arc.sum()))
     assert [math.isnan(s.height_um) for s in spikes] == [True, False, True, True]
+    for spike, (angle, axis) in zip(spikes, circular.REVERSALS_DEG):
+        assert (spike.axis, spike.angle_deg) == (axis, angle)
+    assert all(math.isnan(v) for s in spikes[::2] for v in (s.length_deg, s.length_ms))
 
 
 # -- cyclic error, propagation, resolution -----------------------------------------------------------------------
