@@ -16,7 +16,7 @@ from typing import Any
 
 from cosim.values import not_a_regular_file
 from cosim.errors import FmuFileError, VariableError
-from cosim.fmi.variables import Variable, read_variables, unit_definitions
+from cosim.fmi.variables import Variable, read_variables, stated_relative_quantities, unit_definitions
 
 log = logging.getLogger("cosim.fmu")
 
@@ -82,7 +82,7 @@ class FmuArchive:
         self._check_file()
         self.model_description = self._read_model_description()
         self.fmi_version = str(self.model_description.fmiVersion)
-        self.variables: dict[str, Variable] = read_variables(self.model_description)
+        self.variables: dict[str, Variable] = read_variables(self.model_description, self._stated_relative())
         self._check_value_references()
         #: The interface a run uses: ``"cs"``, ``"me"``, or ``None`` if the FMU has neither asked for.
         self.interface = self._choose_interface()
@@ -158,6 +158,14 @@ class FmuArchive:
             raise FmuFileError(f"{self.path} is an FMI {md.fmiVersion} FMU; cosim runs FMI 2.0 and FMI 3.0 "
                                "Co-Simulation FMUs. Re-export the model as FMI 3.0 or 2.0 Co-Simulation.")
         return md
+
+    def _stated_relative(self) -> dict[str, bool]:
+        """The variables' own ``relativeQuantity`` attributes (fmpy reads only those of declared types)."""
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                return stated_relative_quantities(zf.read("modelDescription.xml"))
+        except (zipfile.BadZipFile, OSError, KeyError, SyntaxError):  # read and validated by fmpy just before
+            return {}
 
     def _check_value_references(self) -> None:
         """Refuse alias sets that FMI 2.0 forbids (fmpy checks unique value references only for FMI 3).

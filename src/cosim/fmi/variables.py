@@ -86,15 +86,36 @@ class Variable:
         return None
 
 
-def read_variables(model_description: Any) -> dict[str, Variable]:
-    """The variables of an fmpy ``ModelDescription`` (FMI 2.0 or 3.0), by name, in declaration order."""
-    return {v.name: _variable(v) for v in model_description.modelVariables}
+def read_variables(model_description: Any, stated_relative: dict[str, bool] | None = None) -> dict[str, Variable]:
+    """The variables of an fmpy ``ModelDescription`` (FMI 2.0 or 3.0), by name, in declaration order.
+
+    ``stated_relative`` is :func:`stated_relative_quantities` of the same modelDescription.xml: fmpy 0.3 reads a
+    variable's ``relativeQuantity`` only from its declared type.
+    """
+    stated = stated_relative or {}
+    return {v.name: _variable(v, stated.get(v.name)) for v in model_description.modelVariables}
 
 
-def _variable(v: Any) -> Variable:
+def stated_relative_quantities(xml: bytes) -> dict[str, bool]:
+    """``relativeQuantity`` as each variable of a modelDescription.xml states it on itself (FMI 2.0: on its
+    ``<Real>`` element; FMI 3.0: on the variable's element), by variable name."""
+    from xml.etree import ElementTree
+
+    stated: dict[str, bool] = {}
+    variables = ElementTree.fromstring(xml).find("ModelVariables")
+    for element in variables if variables is not None else ():
+        name = element.get("name")
+        holders = [element, *element]  # FMI 3.0: the variable itself; FMI 2.0: its type element
+        value = next((h.get("relativeQuantity") for h in holders if h.get("relativeQuantity") is not None), None)
+        if name is not None and value is not None:
+            stated[name] = value.strip() in ("true", "1")
+    return stated
+
+
+def _variable(v: Any, stated_relative: bool | None = None) -> Variable:
     declared = v.declaredType
     unit = v.unit or (getattr(declared, "unit", None) if declared is not None else None)
-    relative = v.relativeQuantity
+    relative = stated_relative if stated_relative is not None else v.relativeQuantity
     if relative is None and declared is not None:
         relative = getattr(declared, "relativeQuantity", None)
     shape = tuple(int(n) for n in (v.shape or ())) if (v.dimensions or v.shape) else ()

@@ -1,0 +1,178 @@
+"""A plant file over an FMU with offset units, inches and the centi prefix, checked in closed form.
+
+The bundled table's modelDescription is edited: its position outputs and start values are declared in an inch
+counted from a home mark 3 mm from the origin (``in_home``: SI = 0.0254 raw + 0.003, an FMU ``offset``), one of them
+as a ``relativeQuantity`` (the offset then does not apply), and some variables lose their unit so that the plant
+file states it (``cV``, ``crad``, ``inch``, ``cm``). The conversions the loader derives are compared with those
+numbers written out by hand, and a MappedPlant built from the file (on FMU stand-ins that return known raw values)
+must deliver the SI values the hand computation gives: the offsets of signals and of a connection included.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.errors import ConfigError
+from cosim.plants.mapped import MappedPlant
+from cosim.plants.plantfile import load_plant_file
+from test_mapped_closed_form import Archive, Formula, drive
+from vendor_models.build import edited_copy
+
+REPO = Path(__file__).resolve().parents[1]
+FMU = REPO / "fmus" / "xytable.fmu"
+pytestmark = pytest.mark.skipif(not FMU.is_file(), reason="fmus/xytable.fmu not built")
+
+INCH_M = 0.0254
+HOME_M = 0.003
+
+IN_HOME = f'<Unit name="in_home"><BaseUnit m="1" factor="{INCH_M!r}" offset="{HOME_M!r}"/></Unit>'
+
+
+def _declare(xml: str, variable: str, unit: str | None, relative: bool = False) -> str:
+    """Give ``variable`` the unit ``unit`` (None: no unit), optionally as a relative quantity."""
+    pattern = re.compile(r'(<ScalarVariable name="%s".*?<Real)([^/]*?)(/>)' % variable, re.S)
+    match = pattern.search(xml)
+    assert match, variable
+    attributes = re.sub(r'\s(unit|relativeQuantity)="[^"]*"', "", match.group(2))
+    if unit is not None:
+        attributes = f' unit="{unit}"' + attributes
+    if relative:
+        attributes = ' relativeQuantity="true"' + attributes
+    return xml[:match.start(2)] + attributes + xml[match.end(2):]
+
+
+def edit(xml: str) -> str:
+    xml = xml.replace("</UnitDefinitions>", IN_HOME + "</UnitDefinitions>")
+    for variable in ("x", "x0"):
+        xml = _declare(xml, variable, "in_home")
+    xml = _declare(xml, "y", "in_home", relative=True)
+    for variable in ("u_x", "d_x", "theta_x", "y0", "x_true"):
+        xml = _declare(xml, variable, None)
+    return xml
+
+
+PLANT = """
+[plant]
+name = "offsets, inches and centi"
+order = ["a", "b"]
+[fmu.a]
+file = "{fmu}"
+[fmu.b]
+file = "{fmu}"
+[nominal]
+kind = "rotary"
+J_x = 4.36e-4
+J_y = 3.0e-4
+B_x = 9.4e-3
+B_y = 9.1e-3
+K_x = 0.49
+K_y = 0.49
+lead_mm_per_rev = 10.0
+[signals]
+u_x = {{ fmu = "a", variable = "u_x", unit = "cV" }}
+u_y = {{ fmu = "b", variable = "u_y", gain = 2.0 }}
+d_x = {{ fmu = "b", variable = "d_x", unit = "N.cm" }}
+x = {{ fmu = "a", variable = "x" }}
+y = {{ fmu = "a", variable = "y" }}
+theta_x = {{ fmu = "a", variable = "theta_x", unit = "crad" }}
+theta_y = {{ fmu = "b", variable = "x_true", unit = "inch", gain = 2.0, gain_unit = "rad/m" }}
+x0 = {{ fmu = "a", variable = "x0" }}
+y0 = {{ fmu = "a", variable = "y0", unit = "cm" }}
+
+[[connections]]
+from = "a.x"
+to = "b.d_x"
+gain = 5.0
+gain_unit = "N.m/m"
+to_unit = "N.cm"
+"""
+
+
+@pytest.fixture(scope="module")
+def plant_file(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("units")
+    fmu = edited_copy(FMU, folder / "inch_table.fmu", edit)
+    path = folder / "plant.toml"
+    path.write_text(PLANT.format(fmu=fmu))
+    return path
+
+
+def affine(route):
+    return route.affine.gain, route.affine.offset
+
+
+def test_the_conversions_of_offset_inch_and_centi_units(plant_file):
+    with load_plant_file(plant_file) as plant:
+        # outputs: raw -> SI
+        assert affine(plant.outputs["x"]) == pytest.approx((INCH_M, HOME_M), rel=1e-15)
+        assert affine(plant.outputs["y"]) == pytest.approx((INCH_M, 0.0), abs=0.0, rel=1e-15)  # relative: no offset
+        assert affine(plant.outputs["theta_x"]) == pytest.approx((0.01, 0.0), rel=1e-15)
+        assert affine(plant.outputs["theta_y"]) == pytest.approx((2.0 * INCH_M, 0.0), rel=1e-15)
+        # inputs and start values: SI -> raw
+        assert affine(plant.inputs["u_x"]) == pytest.approx((100.0, 0.0), rel=1e-15)
+        assert affine(plant.inputs["u_y"]) == pytest.approx((2.0, 0.0), rel=1e-15)
+        assert affine(plant.inputs["d_x"]) == pytest.approx((100.0, 0.0), rel=1e-15)  # N.m -> N.cm
+        assert affine(plant.starts["x0"]) == pytest.approx((1.0 / INCH_M, -HOME_M / INCH_M), rel=1e-15)
+        assert affine(plant.starts["y0"]) == pytest.approx((100.0, 0.0), rel=1e-15)
+        # the connection a.x [in_home] -> b.d_x [N.cm]: 5 N.m per metre of the absolute position
+        (connection,) = plant.connections
+        assert (connection.affine.gain, connection.affine.offset) == pytest.approx(
+            (5.0 * INCH_M * 100.0, 5.0 * HOME_M * 100.0), rel=1e-15)
+        assert plant.input_sums == {"b.d_x": ["d_x", "a.x"]}
+        # a start position of 20 mm is (20 - 3) mm / 25.4 mm in the FMU's inches
+        values = plant.start_parameters((0.02, -0.01), {}, {})
+        assert values["a.x0"] == pytest.approx((0.02 - HOME_M) / INCH_M, rel=1e-14)
+        assert values["a.y0"] == pytest.approx(-1.0, rel=1e-14)
+
+
+def test_a_mapped_plant_of_the_file_delivers_the_si_values_by_hand(plant_file):
+    """The FMU stand-ins return fixed raw values; the block must hold their SI values, the FMUs the raw inputs."""
+    raw = {"x": 1.5, "y": -0.75, "theta_x": 40.0, "x_true": 0.125}
+    law = Archive(list(raw), lambda t, inputs: dict(raw), dict(raw))
+    with load_plant_file(plant_file) as plant:
+        mapped = MappedPlant(plant.fmus, plant.inputs, plant.outputs, plant.connections,
+                             input_names=plant.input_names, output_names=plant.output_names,
+                             slave_factory=lambda archive, **kw: Formula(law, **kw))
+        assert mapped.input_names == ("d_x", "u_x", "u_y") and mapped.output_names == ("x", "y", "theta_x", "theta_y")
+        d_x, u_x, u_y = 0.3, -2.5, 4.0
+        block = drive(mapped, np.array([[d_x, u_x, u_y]] * 2))
+    x, y, theta_x, theta_y = block[1, 4:8]
+    assert x == pytest.approx(INCH_M * 1.5 + HOME_M, rel=1e-15)
+    assert y == pytest.approx(INCH_M * -0.75, rel=1e-15)
+    assert theta_x == pytest.approx(0.4, rel=1e-15)
+    assert theta_y == pytest.approx(2.0 * INCH_M * 0.125, rel=1e-15)
+    a, b = mapped.slaves
+    sent_a, sent_b = a.received[0][1], b.received[0][1]
+    assert sent_a == pytest.approx({"u_x": 100.0 * u_x}, rel=1e-15)
+    # d_x in N.cm: the signal's torque plus 5 N.m/m times a's absolute position in metres (home offset included)
+    assert sent_b["d_x"] == pytest.approx(100.0 * (d_x + 5.0 * (INCH_M * 1.5 + HOME_M)), rel=1e-14)
+    assert sent_b["u_y"] == pytest.approx(2.0 * u_y, rel=1e-15)
+
+
+def test_a_unit_that_contradicts_the_declared_one_names_both_factors(plant_file, tmp_path):
+    text = plant_file.read_text().replace("[signals]", '[signals]\nd_y = { fmu = "b", variable = "d_y", unit = "N.cm" }')
+    path = tmp_path / "contradicts.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"1 N\.m = 1 SI, 1 N\.cm = 0\.01 SI"):
+        load_plant_file(path)
+
+
+def test_a_variables_own_relative_quantity_is_read_in_fmi2_and_fmi3():
+    """fmpy 0.3 reads relativeQuantity only from declared types; cosim reads the variable's own attribute."""
+    from cosim.fmi.variables import stated_relative_quantities
+
+    fmi2 = b"""<fmiModelDescription fmiVersion="2.0"><ModelVariables>
+      <ScalarVariable name="dT" valueReference="0"><Real unit="degC" relativeQuantity="true"/></ScalarVariable>
+      <ScalarVariable name="T" valueReference="1"><Real unit="degC" relativeQuantity="false"/></ScalarVariable>
+      <ScalarVariable name="p" valueReference="2"><Real unit="Pa"/></ScalarVariable>
+    </ModelVariables></fmiModelDescription>"""
+    fmi3 = b"""<fmiModelDescription fmiVersion="3.0"><ModelVariables>
+      <Float64 name="dT" valueReference="0" unit="degC" relativeQuantity="1"/>
+      <Float64 name="T" valueReference="1" unit="degC"/>
+    </ModelVariables></fmiModelDescription>"""
+    assert stated_relative_quantities(fmi2) == {"dT": True, "T": False}
+    assert stated_relative_quantities(fmi3) == {"dT": True}
