@@ -1,0 +1,320 @@
+"""The master's loop against the same loop written out in the test, row by row, on a plant of known formulas.
+
+The plant (``Drift``) moves each axis by ``h·(u + 3 d)`` per step and reports a motor angle ``position / lead``;
+the controller (``Echo``) returns numbers made of everything it was given, so every field of the reference and the
+measurement, the time and the sample instants show up in the record. The test then steps the same scheme itself:
+the time ``t0 + n h``, the outputs read before the controller samples every ``P`` steps, the command held in
+between, the last row read but not stepped, and the error columns of eq. 12 and 18 from their definitions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim.control.controller import Controller
+from cosim.control.nominal import NominalPlant
+from cosim.errors import ConfigError, ControllerError, NonFiniteOutput, SimulationError
+from cosim.master.algorithm import (BLOCK_BYTES, Master, SignalMap, block_rows, controller_period_steps,
+                                    steps_in)
+from cosim.master.manipulators import Manipulator, ParameterChanges, ValueChange
+from cosim.plant import Plant
+from cosim.trajectories.base import ReferenceSamples, Trajectory
+
+LEAD_M_PER_RAD = 0.01 / (2.0 * math.pi)
+
+
+class Drift(Plant):
+    """``x(t + h) = x(t) + h (u_x + 3 d_x)`` (and y); outputs x, y and the motor angles ``x / lead``."""
+
+    input_names = ("d_x", "d_y", "u_x", "u_y")
+    output_names = ("x", "y", "theta_x", "theta_y")
+
+    def __init__(self, nan_at_step=None, fail_at_step=None):
+        self.nan_at_step, self.fail_at_step = nan_at_step, fail_at_step
+        self.steps, self.changes, self.closed = [], [], 0
+
+    def start(self, start_time_s, stop_time_s, parameters):
+        self.position = [float(parameters.get("x0", 0.0)), float(parameters.get("y0", 0.0))]
+        self.gain = float(parameters.get("gain", 1.0))
+        self.window = (start_time_s, stop_time_s)
+
+    def bind(self, block, input_column, output_column):
+        self.block, self.ic, self.oc = block, input_column, output_column
+
+    def write_inputs(self, row):
+        self.inputs = self.block[row, self.ic:self.ic + 4].tolist()
+
+    def read_outputs(self, row):
+        x, y = self.position
+        if self.nan_at_step is not None and len(self.steps) >= self.nan_at_step:
+            y = math.nan
+        self.block[row, self.oc:self.oc + 4] = (x, y, x / LEAD_M_PER_RAD, y / LEAD_M_PER_RAD)
+
+    def do_step(self, t_s, step_s):
+        if self.fail_at_step is not None and len(self.steps) == self.fail_at_step:
+            raise SimulationError(f"the plant gave up at t = {t_s:.9g} s. Nothing to do", t_s)
+        self.steps.append((t_s, step_s, tuple(self.inputs)))
+        d_x, d_y, u_x, u_y = self.inputs
+        self.position[0] += step_s * self.gain * (u_x + 3.0 * d_x)
+        self.position[1] += step_s * self.gain * (u_y + 3.0 * d_y)
+
+    def set_value(self, name, value):
+        self.changes.append((len(self.steps), name, value))
+        if name == "gain":
+            self.gain = float(value)
+
+    def close(self):
+        self.closed += 1
+
+
+class Arc(Trajectory):
+    """A circle of radius R about the origin at angular speed w, with its derivatives."""
+
+    name = "arc"
+
+    def __init__(self, radius_m=0.02, w_rad_s=3.0):
+        self.radius_m, self.w = radius_m, w_rad_s
+
+    @property
+    def start_point_m(self):
+        return (self.radius_m, 0.0)
+
+    @property
+    def motion_start_s(self):
+        return 0.0
+
+    @property
+    def motion_end_s(self):
+        return 2.0 * math.pi / self.w
+
+    def sample(self, t_s):
+        c, s, r, w = np.cos(self.w * t_s), np.sin(self.w * t_s), self.radius_m, self.w
+        return ReferenceSamples(x=r * c, y=r * s, vx=-r * w * s, vy=r * w * c, ax=-r * w * w * c, ay=-r * w * w * s,
+                                tx=-s, ty=c)
+
+    def contour_error_m(self, x_m, y_m):
+        return np.hypot(x_m, y_m) - self.radius_m
+
+
+class Echo(Controller):
+    """Commands from the error, and signals that carry every field of the reference and the measurement."""
+
+    signal_names = ("s_time", "s_vel", "s_acc", "s_tangent", "s_theta")
+
+    def update(self, t_s, ref, meas):
+        return (40.0 * (ref.x - meas.x), 50.0 * (ref.y - meas.y), t_s, ref.vx + 2.0 * ref.vy,
+                ref.ax - 3.0 * ref.ay, ref.tx + 5.0 * ref.ty, meas.theta_x - 7.0 * meas.theta_y)
+
+    def reset(self):
+        self.resets = getattr(self, "resets", 0) + 1
+
+
+class Load(Manipulator):
+    """``d_x = sin(t)``, ``d_y = t^2`` at every step."""
+
+    signals = ("d_x", "d_y")
+
+    def fill(self, t_s, columns):
+        columns["d_x"][:] = np.sin(t_s)
+        columns["d_y"][:] = t_s ** 2
+
+
+class Keep:
+    def start(self, columns, total_steps):
+        self.columns, self.parts, self.total = list(columns), [], total_steps
+
+    def chunk(self, rows):
+        self.parts.append(rows.copy())
+
+    def finish(self, outcome):
+        self.outcome = outcome
+
+    def col(self, name):
+        return np.vstack(self.parts)[:, self.columns.index(name)]
+
+
+T0, H, STOP, PERIOD = 0.25, 0.002, 0.25 + 0.002 * 23, 3
+
+
+def by_hand(x0=0.02, y0=0.0, gain_change=None, signals_seen=True):
+    """The record of the closed loop, stepped in the test: {column: array}."""
+    arc, echo = Arc(), Echo(PERIOD * H, NominalPlant.canonical())
+    x, y, gain = x0, y0, 1.0
+    rows = []
+    held = None
+    for n in range(24):
+        if gain_change is not None and n == gain_change[0]:
+            gain = gain_change[1]
+        t = T0 + n * H
+        ref = arc.sample(np.array([t]))
+        if n % PERIOD == 0:
+            from cosim.control.controller import Measurement, Reference
+
+            r = Reference(x=ref.x[0], y=ref.y[0], vx=ref.vx[0], vy=ref.vy[0], ax=ref.ax[0], ay=ref.ay[0],
+                          tx=ref.tx[0], ty=ref.ty[0])
+            m = Measurement(x=x, y=y, theta_x=x / LEAD_M_PER_RAD if signals_seen else math.nan,
+                            theta_y=y / LEAD_M_PER_RAD if signals_seen else math.nan)
+            held = echo.update(t, r, m)
+        d_x, d_y = math.sin(t), t * t
+        e_x, e_y = ref.x[0] - x, ref.y[0] - y
+        rows.append({"time": t, "x_ref": ref.x[0], "y_ref": ref.y[0], "d_x": d_x, "d_y": d_y, "u_x": held[0],
+                     "u_y": held[1], "s_time": held[2], "s_vel": held[3], "s_acc": held[4], "s_tangent": held[5],
+                     "s_theta": held[6], "x": x, "y": y, "theta_x": x / LEAD_M_PER_RAD, "theta_y": y / LEAD_M_PER_RAD,
+                     "tracking_error": math.hypot(e_x, e_y), "contour_error": math.hypot(x, y) - arc.radius_m,
+                     "contour_error_estimate": -ref.ty[0] * e_x + ref.tx[0] * e_y, "error_x": e_x, "error_y": e_y})
+        if n < 23:
+            x += H * gain * (held[0] + 3.0 * d_x)
+            y += H * gain * (held[1] + 3.0 * d_y)
+    return {name: np.array([row[name] for row in rows]) for name in rows[0]}
+
+
+def closed_loop(plant=None, chunk_steps=5, manipulators=(), signals=SignalMap()):
+    plant = plant or Drift()
+    keep = Keep()
+    master = Master(plant, H, STOP, Echo(PERIOD * H, NominalPlant.canonical()), Arc(), [Load(), *manipulators],
+                    [keep], signals, start_time_s=T0, chunk_steps=chunk_steps)
+    outcome = master.run({"x0": 0.02})
+    return master, plant, keep, outcome
+
+
+@pytest.mark.parametrize("chunk_steps", [5, 4096])
+def test_every_column_of_the_closed_loop_by_hand(chunk_steps):
+    master, plant, keep, outcome = closed_loop(chunk_steps=chunk_steps)
+    assert outcome.error is None and outcome.steps == 23 and outcome.last_time_s == pytest.approx(STOP, abs=1e-15)
+    assert keep.total == 23 and master.loop == "python"
+    expected = by_hand()
+    assert keep.columns == list(expected)
+    for name, values in expected.items():
+        np.testing.assert_allclose(keep.col(name), values, rtol=1e-12, atol=1e-15, err_msg=name)
+    # stepped from t0 + n h by h, for every row but the last, which is read only
+    assert [t for t, _, _ in plant.steps] == pytest.approx([T0 + n * H for n in range(23)], abs=1e-15)
+    assert {h for _, h, _ in plant.steps} == {H}
+    assert plant.window == (T0, pytest.approx(STOP, abs=1e-15)) and plant.closed == 1
+    assert master.controller.resets == 1
+
+
+def test_without_motor_angles_the_controller_sees_nan_and_a_change_is_applied_at_its_step():
+    class NoAngles(Drift):
+        output_names = ("x", "y", "theta_x", "theta_y")
+
+    changes = ParameterChanges([ValueChange(T0 + 7 * H, "gain", 0.5)])
+    master, plant, keep, outcome = closed_loop(NoAngles(), chunk_steps=4, manipulators=[changes],
+                                               signals=SignalMap(motor_angles=("theta_a", "theta_b")))
+    assert outcome.error is None
+    assert plant.changes == [(7, "gain", 0.5)]  # before the step from row 7
+    expected = by_hand(gain_change=(7, 0.5), signals_seen=False)
+    for name in ("x", "y", "u_x", "s_time"):
+        np.testing.assert_allclose(keep.col(name), expected[name], rtol=1e-12, atol=1e-15, err_msg=name)
+    assert np.isnan(keep.col("s_theta")).all()
+
+
+def test_open_loop_reads_every_row_and_steps_all_but_the_last():
+    plant, keep = Drift(), Keep()
+    outcome = Master(plant, H, 10 * H, manipulators=[Load()], observers=[keep], chunk_steps=3,
+                     initial_inputs={"u_x": 2.0, "u_y": -1.0}).run()
+    assert outcome.error is None and outcome.steps == 10 and len(plant.steps) == 10
+    assert keep.columns == ["time", "d_x", "d_y", "u_x", "u_y", "x", "y", "theta_x", "theta_y"]
+    t = np.arange(11) * H
+    x = np.concatenate([[0.0], np.cumsum(H * (2.0 + 3.0 * np.sin(t[:-1])))])
+    y = np.concatenate([[0.0], np.cumsum(H * (-1.0 + 3.0 * t[:-1] ** 2))])
+    np.testing.assert_array_equal(keep.col("time"), t)
+    np.testing.assert_allclose(keep.col("x"), x, rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(keep.col("y"), y, rtol=1e-12, atol=1e-16)
+    np.testing.assert_array_equal(keep.col("u_x"), 2.0)
+
+
+def test_a_nan_output_keeps_the_rows_up_to_it_and_names_time_and_step():
+    master, plant, keep, outcome = closed_loop(Drift(nan_at_step=11), chunk_steps=5)
+    assert isinstance(outcome.error, NonFiniteOutput)
+    t = T0 + 11 * H
+    assert f"'y' is nan at t = {t:.9g} s (step 11)" in str(outcome.error)
+    assert len(keep.col("time")) == 12 and outcome.steps == 11
+    assert outcome.last_time_s == pytest.approx(t, abs=1e-15)
+    np.testing.assert_allclose(keep.col("x"), by_hand()["x"][:12], rtol=1e-12)
+
+
+def test_a_plant_failure_names_its_step_and_keeps_the_rows_before():
+    master, plant, keep, outcome = closed_loop(Drift(fail_at_step=8), chunk_steps=5)
+    assert isinstance(outcome.error, SimulationError)
+    assert "the plant gave up at t = 0.266 s (step 8 of 23). Nothing to do" in str(outcome.error)
+    assert len(keep.col("time")) == 9 and outcome.steps == 8
+
+
+@pytest.mark.parametrize("failure, message", [
+    (ValueError("bad gain"), "the controller failed at t = 0.262 s: ValueError: bad gain"),
+    (SystemExit(3), "the controller called sys.exit(3) at t = 0.262 s (step 6)"),
+])
+def test_a_controller_failure_names_its_time(failure, message):
+    class Fails(Echo):
+        def update(self, t_s, ref, meas):
+            if t_s > T0 + 5 * H:
+                raise failure
+            return super().update(t_s, ref, meas)
+
+    keep = Keep()
+    outcome = Master(Drift(), H, STOP, Fails(PERIOD * H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                     start_time_s=T0, chunk_steps=4).run()
+    assert isinstance(outcome.error, ControllerError) and message in str(outcome.error)
+    assert len(keep.col("time")) == 7 and outcome.steps == 6
+
+
+def test_steps_periods_and_block_rows_in_closed_form():
+    assert steps_in(0.75, 0.25) == 3 and steps_in(0.0, 0.1) == 0
+    assert steps_in(1e3 + 0.5e-6, 1e-3) == 10 ** 6  # within 1e-9 of the duration
+    with pytest.raises(ConfigError, match="not a whole number"):
+        steps_in(1e3 + 2e-6, 1e-3)
+    assert steps_in(0.5 + 0.5e-9, 0.25) == 2  # below 1 s, within 1e-9 s
+    with pytest.raises(ConfigError, match="not a whole number"):
+        steps_in(0.5 + 2e-9, 0.25)
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ConfigError, match="finite time after the start"):
+            steps_in(bad, 1e-3)
+    for bad in (0.0, -1e-3, math.nan, math.inf):
+        with pytest.raises(ConfigError, match="positive number of seconds"):
+            steps_in(1.0, bad)
+    with pytest.raises(ConfigError, match=r"choose e\.g\. 0\.003 s"):
+        steps_in(0.0031, 1e-3)
+    assert controller_period_steps(3e-3, 1e-3) == 3 and controller_period_steps(1e-3, 1e-3) == 1
+    for bad in (0.5e-3, 2.5e-3, 0.0, math.nan, math.inf):
+        with pytest.raises(ConfigError, match="whole multiple"):
+            controller_period_steps(bad, 1e-3)
+    with pytest.raises(ConfigError, match=r"e\.g\. 0\.002 s"):
+        controller_period_steps(2.4e-3, 1e-3)
+    with pytest.raises(ConfigError, match=r"e\.g\. 0\.001 s"):
+        controller_period_steps(0.3e-3, 1e-3)
+    assert block_rows(4096, 10) == 4096
+    assert block_rows(4096, BLOCK_BYTES // 8 // 100) == 100
+    assert block_rows(4096, BLOCK_BYTES) == 1 and block_rows(0, 10) == 1 and block_rows(7, 0) == 7
+
+
+def test_a_layout_the_loop_cannot_use_is_refused():
+    class Reordered(Drift):
+        input_names = ("u_x", "u_y", "d_x", "d_y")
+
+    def master(plant=None, **kw):
+        return Master(plant or Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), **kw)
+
+    with pytest.raises(ConfigError, match="commands last"):
+        master(Reordered())
+    with pytest.raises(ConfigError, match="no input 'v_x'"):
+        master(signals=SignalMap(commands=("u_x", "v_x")))
+    with pytest.raises(ConfigError, match="no output 'z'"):
+        master(signals=SignalMap(measurements=("x", "z")))
+    with pytest.raises(ConfigError, match="which the controller writes"):
+        master(manipulators=[ParameterChanges([]), type("U", (Manipulator,), {"signals": ("u_x",)})()])
+    with pytest.raises(ConfigError, match="not a plant input"):
+        master(manipulators=[type("V", (Manipulator,), {"signals": ("v",)})()])
+    with pytest.raises(ConfigError, match="needs a trajectory"):
+        Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()))
+
+    class Clash(Echo):
+        signal_names = ("x", "s_vel", "s_acc", "s_tangent", "s_theta")
+
+    with pytest.raises(ConfigError, match=r"\['x'\] appear twice"):
+        Master(Drift(), H, STOP, Clash(H, NominalPlant.canonical()), Arc())
+    m = master()
+    assert m.command_column == 1 + 2 + 2 and m.signal_column == 7 and m.output_column == 12
+    assert Master(Drift(), H, STOP).command_column == 1 + 4
