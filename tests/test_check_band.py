@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.studies.check import (Limit, SignalBand, band_limits, check_limits, compare_with_band, decimate,
-                         metric_signal, read_timeseries, suggested_limit, worst_point, write_golden)
+                         metric_signal, read_timeseries, suggested_band, worst_point, write_golden)
 
 
 def test_band_of_a_ramp_is_the_ramp_shifted_by_the_time_tolerance():
@@ -115,17 +115,21 @@ def test_missing_or_unmeasured_metric_fails_with_a_hint():
     assert not nan.passed and math.isnan(nan.measured)
 
 
-@pytest.mark.parametrize("measured_mm, limit_mm", [
-    (0.0003, 0.0013),     # 0.3 µm: the 1 µm floor
-    (0.0100, 0.0120),     # 10 µm: 20 %
-    (0.0123, 0.0148),     # 12.3 µm + 2.46 µm = 14.76, rounded up to 14.8
-    (0.1913, 0.1953),     # 191.3 µm: the 4 µm cap
-    (3.1817, 3.1857),     # 3.18 mm: still 4 µm, so a 5 µm worsening fails
+@pytest.mark.parametrize("metric, measured, spread, band", [
+    ("contour_error_mean_mm", 0.01, 0.0, (0.00995, 0.01005)),            # 10 µm: ±0.5 %
+    ("contour_error_mean_mm", 0.01, 1e-4, (0.0098, 0.0102)),              # twice the spread when wider
+    ("contour_error_mean_mm", 1e-8, 0.0, (-9e-08, 1.1e-07)),              # the 0.1 nm floor of a length
+    ("contour_error_iae_um_s", 0.0, 0.0, (-1e-4, 1e-4)),                  # in µm s
+    ("servo_mismatch_ms", 12.0, 0.0, (11.94, 12.06)),                     # no length: 0.5 % only
+    ("contour_error_mean_mm", 0.123456, 0.0, (0.122838, 0.124074)),       # outwards, to 1/100 of the decade
+    ("feedback_squareness_um_per_m", -0.5, 0.0, (-0.5025, -0.4975)),
 ])
-def test_margin_rule(measured_mm, limit_mm):
-    limit = suggested_limit("contour_error_mean_mm", measured_mm)
-    assert limit == pytest.approx(limit_mm, abs=1e-9)
-    assert measured_mm + 0.005 > limit  # 5 µm worse always fails
+def test_band_rule(metric, measured, spread, band):
+    low, high = suggested_band(metric, measured, spread)
+    assert (low, high) == pytest.approx(band, rel=1e-9, abs=1e-15)
+    assert low <= measured <= high
+    if (high - low) / 2 < 0.0051 * abs(measured):  # the 0.5 % band: a 1 % change either way fails
+        assert not low <= measured * 1.01 <= high and not low <= measured * 0.99 <= high
 
 
 def test_metric_signals_and_worst_point():

@@ -138,20 +138,32 @@ def test_reference_cases_cover_the_issue_list():
     assert any(r["trajectory"] == "circle" and r["params"].get("nonlinear") is True for r in runs)
 
 
-def test_limits_follow_the_margin_rule_of_their_comment():
-    # every limit line says what was measured; the limit must be what the rule gives for it
+def test_limits_are_bands_of_the_rule_around_their_measured_value():
+    """Every limit of ci/ is the band rule's (docs/check.md) around the value its comment states: at least
+    ±0.5 % and twice the perturbation's spread wide, and narrow enough that a 3 % change of any figure fails."""
+    from cosim.studies.check import BAND_FRACTION, SPREAD_FACTOR, suggested_band
+
+    bands = one_percent_fails = 0
     for path in sorted(CI.glob("*.toml")):
         for line in path.read_text().splitlines():
-            if "{ max =" in line and "# measured" in line:
-                metric = line.split("=")[0].strip()
-                if not metric.endswith(("_mm", "_um")):
-                    continue  # the rule's 0.1 um rounding is for length metrics
-                limit = float(line.split("max =")[1].split("}")[0])
-                measured_um = float(line.split("# measured")[1].split("µm")[0])
-                scale = 1e-3 if metric.endswith("_mm") else 1.0  # the comment is in µm
-                # the comment rounds the measured value to 0.001 µm: either side of it may round up
-                allowed = {round(suggested_limit(metric, (measured_um + d) * scale), 9) for d in (-5e-4, 0, 5e-4)}
-                assert round(limit, 9) in allowed, (path.name, line)
+            if "# measured" not in line:
+                continue
+            metric = line.split("=")[0].strip()
+            low = float(line.split("min =")[1].split(",")[0])
+            high = float(line.split("max =")[1].split("}")[0])
+            comment = line.split("# measured")[1]
+            measured = float(comment.split(",")[0])
+            spread = float(comment.split("moved it")[1]) if "moved it" in comment else 0.0
+            half = (high - low) / 2.0
+            assert low < measured < high, (path.name, line)
+            assert half >= BAND_FRACTION * abs(measured) * (1 - 1e-6) and half >= SPREAD_FACTOR * spread * 0.99
+            assert (low, high) == pytest.approx(suggested_band(metric, measured, spread), rel=1e-4)  # comment rounded
+            for change in (0.97, 1.03):  # a 3 % change either way fails
+                assert not low <= measured * change <= high, (path.name, line, change)
+            bands += 1
+            one_percent_fails += not low <= measured * 1.01 <= high and not low <= measured * 0.99 <= high
+    assert bands >= 19 * 8  # every run case has its eight figures, the circular test its ten
+    assert one_percent_fails >= 0.9 * bands
 
 
 def _results() -> list[CaseResult]:
@@ -205,16 +217,20 @@ def test_register_cli_adds_the_check_subcommand():
                                             "error_x", "error_y"}
 
 
-def test_rewrite_limits_changes_only_the_max_limit_lines(tmp_path):
+def test_rewrite_limits_sets_the_bands_and_keeps_every_other_line(tmp_path):
     from cosim.studies.check import rewrite_limits
 
     path = write_case(tmp_path)
+    path.write_text(path.read_text().replace("[limits]\n", "[limits]\nsteps = { min = 10 }  # fixed: the plan\n"))
     before = path.read_text().splitlines()
     measured = [LimitResult(Limit("contour_error_mean_mm", max=0.2), 0.0100, True),
-                LimitResult(Limit("error_samples", max=3000.0, min=100.0), 2000.0, True)]
-    assert rewrite_limits(path, measured) == 1
+                LimitResult(Limit("error_samples", max=3000.0, min=100.0), 2000.0, True),
+                LimitResult(Limit("steps", min=10.0), 2739.0, True)]
+    assert rewrite_limits(path, measured, {"error_samples": 20.0}) == 2
     after = path.read_text().splitlines()
     changed = [(b, a) for b, a in zip(before, after) if b != a]
     assert changed == [("contour_error_mean_mm = { max = 0.2 }",
-                        "contour_error_mean_mm = { max = 0.012 }  # measured 10.000 µm")]
-    assert load_case(path).limits[0] == Limit("contour_error_mean_mm", max=0.012)
+                        "contour_error_mean_mm = { min = 0.00995, max = 0.01005 }  # measured 0.01, ±0.50 %"),
+                       ("error_samples = { min = 100, max = 3000 }",
+                        "error_samples = { min = 1960, max = 2040 }  # measured 2000, ±2.00 %, perturbation moved it 20")]
+    assert load_case(path).limits[1] == Limit("contour_error_mean_mm", max=0.01005, min=0.00995)

@@ -58,7 +58,8 @@ def test_dob_off_fails_the_tracking_error(tmp_path):
     tracking = next(c for c in result.limits if c.metric == "tracking_error_mean_mm")
     assert tracking.measured > tracking.limit.max + 0.5  # mm: far out, not a rounding matter
     assert tracking.message.startswith("tracking_error_mean = ") and "exceeds its limit" in tracking.message
-    assert {w.signal for w in result.worst_points} == {"tracking_error", "contour_error"}
+    # the contour estimate (eq. 12, what the controller sees) has limits too
+    assert {w.signal for w in result.worst_points} == {"tracking_error", "contour_error", "contour_error_estimate"}
 
 
 def test_ccc_gain_zero_fails_the_contour_error_only(tmp_path):

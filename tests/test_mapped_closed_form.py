@@ -201,3 +201,40 @@ def test_a_renamed_slave_is_only_for_identity_routes():
     assert RenamedSlave.is_identity([Route("x", "f", "x", Affine(1.0, 0.0))])
     assert not RenamedSlave.is_identity([Route("x", "f", "x", Affine(1.0, 1e-3))])
     assert not RenamedSlave.is_identity([Route("x", "f", "x", Affine(0.999, 0.0))])
+
+
+def test_a_renamed_slave_steps_the_fmu_under_the_controllers_names():
+    """RenamedSlave on the bundled table: the controller's names in the FMU's column order, the instance's file
+    parameters overridden by qualified or bare ones, and a constant command giving the linear axis' closed form."""
+    from pathlib import Path
+
+    from cosim.fmi import FmuArchive
+
+    fmu = Path(__file__).resolve().parents[1] / "fmus" / "xytable.fmu"
+    if not fmu.is_file():
+        pytest.skip("fmus/xytable.fmu not built")
+    archive = FmuArchive(fmu)
+    unit = FmuUnit("plant", archive, {"nonlinear": False, "x0": 0.5})
+    same = Affine(1.0, 0.0)
+    inputs = {"u_x": Route("u_x", "plant", "u_y", same), "u_y": Route("u_y", "plant", "u_x", same)}
+    outputs = {"x": Route("x", "plant", "y", same), "y": Route("y", "plant", "x", same)}
+    slave = RenamedSlave(unit, inputs, outputs, ("u_x", "u_y"), ("x", "y"), description={"plant_file": "p.toml"})
+    assert slave.input_names == ("u_x", "u_y") and slave.output_names == ("x", "y")
+    block = np.zeros((2, 4))
+    slave.start(0.0, 1.0, {"plant.y0": 0.25, "B_y": 0.0, "J_y": 1e-3})
+    try:
+        slave.bind(block, 0, 2)
+        slave.read_outputs(0)
+        assert tuple(block[0, 2:]) == pytest.approx((0.25, 0.5), abs=1e-12)  # x is the FMU's y, and y its x
+        block[0, :2] = (2.0, 0.0)  # u_x drives the FMU's u_y: theta'' = K u / J with B = 0
+        slave.set_value("plant.u_y", 2.0)
+        slave.write_inputs(0)
+        slave.do_step(0.0, 0.01)
+        slave.read_outputs(1)
+        lead = 0.01 / (2.0 * np.pi)
+        assert block[1, 2] == pytest.approx(0.25 + 0.5 * 0.49 * 2.0 / 1e-3 * 0.01 ** 2 * lead, rel=1e-6)
+        assert block[1, 3] == pytest.approx(0.5, abs=1e-12)
+        description = slave.describe()
+        assert description["plant_file"] == "p.toml" and description["instances"][0]["instance"] == "plant"
+    finally:
+        slave.close()

@@ -67,8 +67,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--update", action="store_true",
                         help="rewrite the golden files from these runs (limits are still checked)")
     parser.add_argument("--update-limits", action="store_true",
-                        help="rewrite the max limits in the case files by the margin rule of ci/README.md "
-                             "from these runs' measurements")
+                        help="rewrite the limits in the case files as bands around these runs' measurements "
+                             "(the band rule of docs/check.md; tools/check_bands.py adds the perturbation spreads)")
     parser.add_argument("--jobs", "-j", type=int, metavar="N", help="parallel runs (default: the number of cores)")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help=f"result folder; each case writes DIR/CASE (default {DEFAULT_OUT})")
@@ -104,7 +104,7 @@ def handler(args: argparse.Namespace) -> int:
                 changed = rewrite_limits(case.path, result.limits)
                 print(f"{case.path}: {changed} limits rewritten")
     elif args.update:
-        print("\nGolden files rewritten; limits are rewritten only with --update-limits. The margin rule gives:")
+        print("\nGolden files rewritten; limits are rewritten only with --update-limits. The band rule gives:")
         for result in results:
             if result.limits:
                 print("\n" + suggested_limits_toml(result))

@@ -19,13 +19,14 @@ from cosim.studies.check.cases import (
 )
 from cosim.studies.check.golden import BandResult, band_limits, compare_with_band
 from cosim.studies.check.limits import (
-                                       LIMIT_ROUNDING_UM,
-                                       MARGIN_FRACTION,
-                                       MARGIN_MAX_UM,
-                                       MARGIN_MIN_UM,
+                                       BAND_FLOOR_UM,
+                                       BAND_FRACTION,
+                                       SPREAD_FACTOR,
                                        LimitResult,
+                                       band_line,
                                        check_limits,
                                        rewrite_limits,
+                                       suggested_band,
                                        suggested_limit,
                                        suggested_limits_toml,
 )
@@ -38,8 +39,8 @@ from cosim.studies.check.worst import METRIC_SIGNALS, WorstPoint, metric_signal,
 __all__ = [
     "CHECK_KEYS", "GOLDEN_KEYS", "RUN_KEYS", "TOLERANCE_KEYS", "Case", "Golden", "Limit", "SignalBand", "discover_cases",
     "load_case", "BandResult",
-    "band_limits", "compare_with_band", "LIMIT_ROUNDING_UM", "MARGIN_FRACTION", "MARGIN_MAX_UM", "MARGIN_MIN_UM",
-    "LimitResult", "check_limits", "rewrite_limits", "suggested_limit", "suggested_limits_toml", "format_table",
+    "band_limits", "compare_with_band", "BAND_FLOOR_UM", "BAND_FRACTION", "SPREAD_FACTOR",
+    "LimitResult", "band_line", "check_limits", "rewrite_limits", "suggested_band", "suggested_limit", "suggested_limits_toml", "format_table",
     "junit_xml", "markdown_summary", "CaseResult", "default_jobs", "run_case", "run_cases", "decimate",
     "read_timeseries", "write_golden", "format_metric", "METRIC_SIGNALS", "WorstPoint", "metric_signal", "worst_point",
 ]

@@ -16,13 +16,14 @@ if TYPE_CHECKING:
     from cosim.studies.check.runs import CaseResult
 
 
-#: Margin rule of the limits (ci/README.md): a length metric's limit is the measured value plus
-#: ``MARGIN_FRACTION`` of it, but at least ``MARGIN_MIN_UM`` and at most ``MARGIN_MAX_UM``, rounded
-#: up to ``LIMIT_ROUNDING_UM``. The cap makes a worsening by 5 µm fail whatever the metric's size.
-MARGIN_FRACTION = 0.2
-MARGIN_MIN_UM = 1.0
-MARGIN_MAX_UM = 4.0
-LIMIT_ROUNDING_UM = 0.1
+#: Band rule of the limits (docs/check.md): a figure must stay within ``BAND_FRACTION`` of its measured value, or
+#: within ``SPREAD_FACTOR`` times the largest change a 1e-9 perturbation of the plant's gains made to it (the stand-in
+#: for floating-point differences between platforms, measured by tools/check_bands.py), whichever is wider, and never
+#: narrower than ``BAND_FLOOR_UM`` (length metrics [µm], IAE [µm s]). A 1 % change of a figure then fails wherever the
+#: perturbation moves it by less than 0.5 %, and a 3 % change wherever it moves it by less than 1.5 %.
+BAND_FRACTION = 0.005
+SPREAD_FACTOR = 2.0
+BAND_FLOOR_UM = 1e-4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,40 +69,69 @@ def check_limits(summary: dict[str, Any], limits: Sequence[Limit]) -> list[Limit
     return results
 
 
-def suggested_limit(metric: str, measured: float) -> float:
-    """The limit the margin rule gives for a measured metric, in the metric's unit.
+def _scale_to_um(metric: str) -> float | None:
+    """µm (or µm s) per unit of ``metric``; None for a metric that is no length or IAE."""
+    for suffix, scale in (("_mm_s", 1e3), ("_um_s", 1.0), ("_mm", 1e3), ("_um", 1.0)):
+        if metric.endswith(suffix):
+            return scale
+    return None
 
-    For a length metric (``_mm`` or ``_um``): ``measured + clip(MARGIN_FRACTION * measured,
-    MARGIN_MIN_UM, MARGIN_MAX_UM)``, rounded up to ``LIMIT_ROUNDING_UM``. Other metrics get
-    ``MARGIN_FRACTION`` of their value.
+
+def suggested_band(metric: str, measured: float, spread: float = 0.0) -> tuple[float, float]:
+    """``(min, max)`` the band rule gives for a measured figure, in the metric's unit.
+
+    The half-width is ``max(BAND_FRACTION |measured|, SPREAD_FACTOR spread)``, at least :data:`BAND_FLOOR_UM` for
+    a length or IAE metric; the bounds are rounded outwards to 5 significant digits of the half-width's decade.
+    ``spread`` is the largest change of the figure under the perturbation of tools/check_bands.py (0: unknown).
     """
-    if metric.endswith("_mm") or metric.endswith("_um"):
-        um = measured * (1e3 if metric.endswith("_mm") else 1.0)
-        margin_um = min(max(MARGIN_FRACTION * abs(um), MARGIN_MIN_UM), MARGIN_MAX_UM)
-        limit_um = math.ceil(round((um + margin_um) / LIMIT_ROUNDING_UM, 6)) * LIMIT_ROUNDING_UM
-        return round(limit_um * (1e-3 if metric.endswith("_mm") else 1.0), 7)
-    return measured + MARGIN_FRACTION * abs(measured)
+    half = max(BAND_FRACTION * abs(measured), SPREAD_FACTOR * abs(spread))
+    scale = _scale_to_um(metric)
+    if scale is not None:
+        half = max(half, BAND_FLOOR_UM / scale)
+    if half == 0.0:
+        return measured, measured
+    grid = 10.0 ** (math.floor(math.log10(half)) - 2)  # a hundredth of the half-width's decade
+    low = math.floor(round((measured - half) / grid, 6)) * grid
+    high = math.ceil(round((measured + half) / grid, 6)) * grid
+    return float(f"{low:.6g}"), float(f"{high:.6g}")
+
+
+def suggested_limit(metric: str, measured: float, spread: float = 0.0) -> float:
+    """The upper bound of :func:`suggested_band`."""
+    return suggested_band(metric, measured, spread)[1]
+
+
+def band_line(metric: str, measured: float, spread: float = 0.0) -> str:
+    """``METRIC = { min = LO, max = HI }  # measured ...``: a ``[limits]`` line of the band rule."""
+    low, high = suggested_band(metric, measured, spread)
+    half = (high - low) / 2.0
+    share = f", ±{100 * half / abs(measured):.2f} %" if measured else ""
+    moved = f", perturbation moved it {spread:.3g}" if spread else ""
+    return (f"{metric} = {{ min = {low:.7g}, max = {high:.7g} }}  # measured {measured:.7g}{share}{moved}")
 
 
 def suggested_limits_toml(result: "CaseResult") -> str:
-    """``[limits]`` lines for a case from its measured values and the margin rule."""
-    lines = [f"# {result.name}: limits from the measured values (margin rule of ci/README.md)", "[limits]"]
+    """``[limits]`` lines for a case from its measured values and the band rule (without perturbation spreads)."""
+    lines = [f"# {result.name}: limits from the measured values (band rule of docs/check.md; tools/check_bands.py "
+             "adds the perturbation spreads)", "[limits]"]
     for check in result.limits:
         if math.isfinite(check.measured):
-            lines.append(f"{check.metric} = {{ max = {suggested_limit(check.metric, check.measured):.7g} }}"
-                         f"  # measured {format_metric(check.metric, check.measured)}")
+            lines.append(band_line(check.metric, check.measured))
     return "\n".join(lines)
 
 
-def rewrite_limits(path: str | Path, limits: Sequence[LimitResult]) -> int:
-    """Set the ``max`` limits of a case file to the margin rule's values for ``limits``' measurements.
+def rewrite_limits(path: str | Path, limits: Sequence[LimitResult], spreads: dict[str, float] | None = None) -> int:
+    """Set the limits of a case file to the band rule's values for ``limits``' measurements.
 
-    Only lines ``METRIC = { max = VALUE }`` of the ``[limits]`` section change (to the new value
-    and a ``# measured ...`` comment); every other line is kept as it is. Returns the number of
-    lines changed.
+    Only lines ``METRIC = { max = VALUE }``, ``{ min = VALUE }`` or ``{ min = VALUE, max = VALUE }`` of the
+    ``[limits]`` section change (to the band and a ``# measured ...`` comment); a line with ``# fixed`` in its
+    comment (a bound from the plant's known numbers, not from a measurement) and every other line are kept as
+    they are. ``spreads`` gives each metric's change under the perturbation of tools/check_bands.py. Returns the
+    number of lines changed.
     """
     path = Path(path)
     measured = {c.metric: c.measured for c in limits if math.isfinite(c.measured)}
+    spreads = spreads or {}
     lines = path.read_text().splitlines(keepends=True)
     section = None
     changed = 0
@@ -110,13 +140,11 @@ def rewrite_limits(path: str | Path, limits: Sequence[LimitResult]) -> int:
         if header:
             section = header.group(1).strip()
             continue
-        match = re.match(r"(\s*)([A-Za-z0-9_]+)(\s*=\s*)\{\s*max\s*=\s*[^,}]+\}", line)
-        if section != "limits" or not match or match.group(2) not in measured:
+        match = re.match(r"(\s*)([A-Za-z0-9_]+)\s*=\s*\{\s*(min|max)\s*=[^}]*\}", line)
+        if section != "limits" or not match or match.group(2) not in measured or "# fixed" in line:
             continue
         metric = match.group(2)
-        value = measured[metric]
-        new = (f"{match.group(1)}{metric}{match.group(3)}{{ max = {suggested_limit(metric, value):.7g} }}"
-               f"  # measured {format_metric(metric, value)}\n")
+        new = match.group(1) + band_line(metric, measured[metric], spreads.get(metric, 0.0)) + "\n"
         if new != line:
             lines[k] = new
             changed += 1
