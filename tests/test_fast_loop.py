@@ -180,7 +180,8 @@ def test_an_isolated_user_controller_steps_in_python(tmp_path):
 def test_the_compiled_transcriptions_are_of_the_present_python_code():
     """Fails when a preset's per-sample Python code changed: make the same change in src/cosim/native/fast_loop.c,
     run this file, then put the new fingerprint into TRANSCRIBED_FINGERPRINTS (until then the preset runs in
-    Python, correct but slower)."""
+    Python, correct but slower). Whether the change is right is for tests/test_transcribed_numbers.py to say: it
+    checks the numbers of this code against the control laws written out from their equations."""
     from cosim.controllers.compiled import TRANSCRIBED_FINGERPRINTS, fingerprint
 
     assert {name: fingerprint(name) for name in TRANSCRIBED_FINGERPRINTS} == TRANSCRIBED_FINGERPRINTS

@@ -310,7 +310,9 @@ def test_conversions_with_offsets_are_applied_as_in_python(tmp_path, monkeypatch
 
 def test_the_compiled_plant_loop_transcribes_the_present_python_code():
     """fast_loop.c's mapped_* functions transcribe MappedPlant's per-step methods. After a change to them, change
-    fast_loop.c the same way and set TRANSCRIBED_FINGERPRINT in cosim/plants/mapped.py to the value below."""
+    fast_loop.c the same way and set TRANSCRIBED_FINGERPRINT in cosim/plants/mapped.py to the value below. Whether
+    the change is right is for tests/test_mapped_closed_form.py to say (the conversions, sums and stepping order
+    against a hand computation)."""
     assert native.code_fingerprint(mapped.TRANSCRIBED) == mapped.TRANSCRIBED_FINGERPRINT
 
 

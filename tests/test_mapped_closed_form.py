@@ -70,8 +70,8 @@ class Formula:
         return {"instance": self.name}
 
 
-A = Archive(["a_in", "w", "y_out", "p_a", "shared"], lambda t, i: {"y_out": i["a_in"] + i["w"] + t},
-            {"y_out": 0.7})
+A = Archive(["a_in", "w", "y_out", "q_out", "p_a", "shared", "body.mass", "b"],
+            lambda t, i: {"y_out": i["a_in"] + i["w"] + t, "q_out": 2.0 * i["a_in"]}, {"y_out": 0.7, "q_out": 1.25})
 B = Archive(["u", "z_out", "shared"], lambda t, i: {"z_out": 2.0 * i["u"] + t * t}, {"z_out": -0.2})
 
 U_X = Affine(2.0, 0.5)          # SI -> raw of A.a_in, with a unit offset
@@ -82,6 +82,7 @@ X = Affine(1e-3, 0.1)           # raw A.y_out -> SI x
 Y = Affine(-2.0, 0.3)           # raw B.z_out -> SI y
 A_TO_B = Affine(0.5, 1.0)       # A.y_out -> B.u, A steps first: at t + h
 B_TO_A = Affine(3.0, 0.25)      # B.z_out -> A.w, B steps later: at t
+Q_TO_B = Affine(-0.25, 0.5)     # A.q_out -> B.u as well: two connections summed into one input
 
 
 def two_instances(order=("a", "b")):
@@ -89,7 +90,8 @@ def two_instances(order=("a", "b")):
     inputs = {"d_x": Route("d_x", "b", "u", D_X), "d_y": Route("d_y", "b", "u", D_Y),
               "u_x": Route("u_x", "a", "a_in", U_X), "u_y": Route("u_y", "a", "w", U_Y)}
     outputs = {"x": Route("x", "a", "y_out", X), "y": Route("y", "b", "z_out", Y)}
-    connections = [Connection("a", "y_out", "b", "u", A_TO_B), Connection("b", "z_out", "a", "w", B_TO_A)]
+    connections = [Connection("a", "y_out", "b", "u", A_TO_B), Connection("b", "z_out", "a", "w", B_TO_A),
+                   Connection("a", "q_out", "b", "u", Q_TO_B)]
     return MappedPlant([units[k] for k in order], inputs, outputs, connections,
                        input_names=("d_x", "d_y", "u_x", "u_y"), output_names=("x", "y"), slave_factory=Formula)
 
@@ -113,23 +115,23 @@ INPUTS = np.array([[0.3, -1.2, 0.8, 2.0], [-0.7, 0.4, 1.9, -3.0], [1.1, 2.2, -0.
 
 def by_hand(inputs, t0_s=0.25, h_s=0.01, a_first=True):
     """Every raw value the instances receive and every SI output, from the plant file's scheme."""
-    y, z = 0.7, -0.2
+    y, z, q = 0.7, -0.2, 1.25
     got_a, got_b, outputs = [], [], []
     for n, (d_x, d_y, u_x, u_y) in enumerate(inputs):
         outputs.append((X(y), Y(z)))
         t_end = t0_s + (n + 1) * h_s
         if a_first:
             a = {"a_in": U_X(u_x), "w": U_Y(u_y) + B_TO_A(z)}    # z at t: b has not stepped yet
-            y_new = a["a_in"] + a["w"] + t_end
-            b = {"u": D_X(d_x) + D_Y(d_y) + A_TO_B(y_new)}       # y at t + h: a has stepped
+            y_new, q_new = a["a_in"] + a["w"] + t_end, 2.0 * a["a_in"]
+            b = {"u": D_X(d_x) + D_Y(d_y) + A_TO_B(y_new) + Q_TO_B(q_new)}  # a's outputs at t + h: it has stepped
             z = 2.0 * b["u"] + t_end * t_end
         else:
-            b = {"u": D_X(d_x) + D_Y(d_y) + A_TO_B(y)}           # y at t
+            b = {"u": D_X(d_x) + D_Y(d_y) + A_TO_B(y) + Q_TO_B(q)}  # a's outputs at t
             z_new = 2.0 * b["u"] + t_end * t_end
             a = {"a_in": U_X(u_x), "w": U_Y(u_y) + B_TO_A(z_new)}  # z at t + h
             z = z_new
-            y_new = a["a_in"] + a["w"] + t_end
-        y = y_new
+            y_new, q_new = a["a_in"] + a["w"] + t_end, 2.0 * a["a_in"]
+        y, q = y_new, q_new
         got_a.append(a)
         got_b.append(b)
     return got_a, got_b, outputs
@@ -172,9 +174,10 @@ def test_one_instance_summed_signals_carry_each_its_own_gain_and_offset():
 
 def test_start_splits_parameters_between_instances_and_set_value_reaches_one():
     plant = two_instances()
-    plant.start(0.5, 2.0, {"b.u": 3.0, "p_a": 9.0, "a.shared": 1.0})
+    plant.start(0.5, 2.0, {"b.u": 3.0, "p_a": 9.0, "a.shared": 1.0, "b": 2.0, "body.mass": 4.0})
     a, b = plant.slaves
-    assert a.started == (0.5, 2.0, {"p_a": 9.0, "shared": 1.0})
+    # a bare name that is also an instance's, and a structured name whose head is none, are variables
+    assert a.started == (0.5, 2.0, {"p_a": 9.0, "shared": 1.0, "b": 2.0, "body.mass": 4.0})
     assert b.started == (0.5, 2.0, {"u": 3.0})
     with pytest.raises(VariableError, match="FMUs that have it: a, b"):
         plant.start(0.0, 1.0, {"shared": 1.0})
@@ -186,6 +189,15 @@ def test_start_splits_parameters_between_instances_and_set_value_reaches_one():
     assert plant.describe()["instances"] == [{"instance": "a"}, {"instance": "b"}]
     plant.close()
     assert a.closed and b.closed
+
+
+def test_without_names_the_mappings_order_the_columns():
+    unit = FmuUnit("a", A, {})
+    plant = MappedPlant([unit], {"u_x": Route("u_x", "a", "a_in", U_X), "u_y": Route("u_y", "a", "w", U_Y)},
+                        {"y": Route("y", "a", "q_out", X), "x": Route("x", "a", "y_out", Y)}, slave_factory=Formula)
+    assert plant.input_names == ("u_x", "u_y") and plant.output_names == ("y", "x")
+    block = drive(plant, np.array([[1.0, 2.0], [0.0, 0.0]]))
+    assert tuple(block[1, 3:]) == pytest.approx((X(2.0 * U_X(1.0)), Y(U_X(1.0) + U_Y(2.0) + 0.25 + 0.01)), rel=1e-14)
 
 
 def test_the_record_block_must_be_contiguous_float64():
@@ -208,7 +220,7 @@ def test_a_renamed_slave_steps_the_fmu_under_the_controllers_names():
     parameters overridden by qualified or bare ones, and a constant command giving the linear axis' closed form."""
     from pathlib import Path
 
-    from cosim.fmi import FmuArchive
+    from cosim.fmi import FmuArchive, FmuSlave
 
     fmu = Path(__file__).resolve().parents[1] / "fmus" / "xytable.fmu"
     if not fmu.is_file():
@@ -219,9 +231,18 @@ def test_a_renamed_slave_steps_the_fmu_under_the_controllers_names():
     inputs = {"u_x": Route("u_x", "plant", "u_y", same), "u_y": Route("u_y", "plant", "u_x", same)}
     outputs = {"x": Route("x", "plant", "y", same), "y": Route("y", "plant", "x", same)}
     slave = RenamedSlave(unit, inputs, outputs, ("u_x", "u_y"), ("x", "y"), description={"plant_file": "p.toml"})
+    seen = []
+    original = FmuSlave.start
+
+    def start(self, t0_s, stop_s, values):
+        seen.append((t0_s, stop_s, dict(values)))
+        original(self, t0_s, stop_s, values)
     assert slave.input_names == ("u_x", "u_y") and slave.output_names == ("x", "y")
     block = np.zeros((2, 4))
-    slave.start(0.0, 1.0, {"plant.y0": 0.25, "B_y": 0.0, "J_y": 1e-3})
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(FmuSlave, "start", start)
+        slave.start(0.0, 1.0, {"plant.y0": 0.25, "B_y": 0.0, "J_y": 1e-3})
+    assert seen == [(0.0, 1.0, {"nonlinear": False, "x0": 0.5, "y0": 0.25, "B_y": 0.0, "J_y": 1e-3})]
     try:
         slave.bind(block, 0, 2)
         slave.read_outputs(0)

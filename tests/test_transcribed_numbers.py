@@ -1,0 +1,217 @@
+"""The numbers of the code fast_loop.c transcribes, against an independent computation in this file.
+
+``controllers/compiled.py`` (``TRANSCRIBED_FINGERPRINTS``) and ``plants/mapped.py`` (``TRANSCRIBED_FINGERPRINT``)
+keep fingerprints of the Python code that the compiled loop transcribes; the tests of those fingerprints
+(tests/test_fast_loop.py, tests/test_fast_loop_plant.py) only see that the code changed, right or wrong. These
+tests check what the code computes: each preset is fed a sequence of references and measurements (a circle, an
+error pattern that saturates the command both ways, a motor encoder off the scale) and its outputs are compared
+with the control law written out here from its equations, sample by sample, with the observer as scipy's
+``lfilter`` of the recorded sequences. Since the compiled loop equals the Python loop bit for bit
+(tests/test_fast_loop.py), a wrong change on either side fails by its numbers. MappedPlant's per-step methods have
+theirs in tests/test_mapped_closed_form.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from cosim.control.controller import Measurement, Reference
+from cosim.control.mechanics import PlantMechanics
+from cosim.control.nominal import NominalPlant
+from cosim.controllers.loading import make_controller
+
+T = 1e-3
+N = 400
+RADIUS, W = 0.02, 2.5
+NOMINAL = NominalPlant.canonical()
+LEAD = NOMINAL.x.lead_m_per_rad
+
+
+def circle(direction=1.0):
+    """Reference samples of a circle about the origin, CCW (+1) or CW (-1)."""
+    t = np.arange(N) * T
+    phase = direction * W * t
+    c, s = np.cos(phase), np.sin(phase)
+    return dict(t=t, x=RADIUS * c, y=RADIUS * s, vx=-direction * RADIUS * W * s, vy=direction * RADIUS * W * c,
+                ax=-RADIUS * W * W * c, ay=-RADIUS * W * W * s, tx=-direction * s, ty=direction * c)
+
+
+def measurements(ref):
+    """The table a few µm off the reference, with bursts that saturate the command both ways, and a motor encoder
+    reading 3 µm plus a slow wave off the scale."""
+    k = np.arange(N)
+    ex = 4e-6 * np.sin(0.07 * k) + np.where((k > 100) & (k < 110), 0.09, 0.0)
+    ey = -3e-6 * np.cos(0.05 * k) + np.where((k > 250) & (k < 262), -0.08, 0.0)
+    x, y = ref["x"] - ex, ref["y"] - ey
+    theta_x = (x - 3e-6 - 2e-6 * np.sin(0.01 * k)) / LEAD
+    theta_y = (y + 3e-6) / LEAD
+    return x, y, theta_x, theta_y
+
+
+def run(controller, ref, meas):
+    x, y, theta_x, theta_y = meas
+    rows = []
+    for k in range(N):
+        r = Reference(x=ref["x"][k], y=ref["y"][k], vx=ref["vx"][k], vy=ref["vy"][k], ax=ref["ax"][k],
+                      ay=ref["ay"][k], tx=ref["tx"][k], ty=ref["ty"][k])
+        m = Measurement(x=x[k], y=y[k], theta_x=theta_x[k], theta_y=theta_y[k])
+        rows.append(controller.update(ref["t"][k], r, m))
+    names = ("u_x", "u_y") + tuple(controller.signal_names)
+    return {name: np.array([row[j] for row in rows]) for j, name in enumerate(names)}
+
+
+def osculating(ref, x, y):
+    """eps (positive right of the motion) and the unit correction direction, from the circle's geometry: the
+    centre of curvature ``r + n R`` and the distance of the table from it."""
+    n = np.stack([-ref["ty"], ref["tx"]])
+    speed = np.hypot(ref["vx"], ref["vy"])
+    kappa = (ref["vx"] * ref["ay"] - ref["vy"] * ref["ax"]) / speed ** 3
+    centre = np.stack([ref["x"], ref["y"]]) + n / kappa
+    offset = np.stack([x, y]) - centre
+    distance = np.hypot(*offset)
+    eps = np.sign(kappa) * (distance - 1.0 / np.abs(kappa))
+    direction = -np.sign(kappa) * offset / distance
+    return eps, direction
+
+
+def clip(u, limit):
+    return np.clip(u, -limit, limit)
+
+
+def check_observer(dob, y_observed, out, axis, u_known=0.0):
+    """d_hat = Q Pn^-1 (y - y_0) - Q (u - u_known) over the recorded sequences (u the applied command)."""
+    u = out[f"u_{axis}"]
+    expected = (signal.lfilter(dob.y_num, dob.den, y_observed - y_observed[0])
+                - signal.lfilter(dob.u_num, dob.den, u - u_known))
+    np.testing.assert_allclose(out[f"d_hat_{axis}"], expected, rtol=1e-8, atol=1e-8)  # V; lfilter sums in another order
+
+
+def test_p_is_the_clipped_proportional_law():
+    ref = circle()
+    x, y, *_ = meas = measurements(ref)
+    c = make_controller("p", T, NOMINAL, {"kp_x": 300.0, "kp_y": 180.0})
+    out = run(c, ref, meas)
+    np.testing.assert_array_equal(out["u_x"], clip(300.0 * (ref["x"] - x), 10.0))
+    np.testing.assert_array_equal(out["u_y"], clip(180.0 * (ref["y"] - y), 10.0))
+    assert out["u_x"].max() == 10.0 and out["u_y"].min() == -10.0
+
+
+@pytest.mark.parametrize("estimate", ["linear", "circular"])
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_ccc_is_kp_e_plus_gp_eps_n(estimate, direction):
+    ref = circle(direction)
+    x, y, *_ = meas = measurements(ref)
+    c = make_controller("ccc", T, NOMINAL, {"gp_x": 150.0, "gp_y": 90.0, "contour_estimate": estimate})
+    out = run(c, ref, meas)
+    ex, ey = ref["x"] - x, ref["y"] - y
+    if estimate == "linear":
+        nx, ny = -ref["ty"], ref["tx"]
+        eps = nx * ex + ny * ey
+    else:
+        eps, (nx, ny) = osculating(ref, x, y)
+    np.testing.assert_allclose(out["contour_estimate"], eps, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(out["ccc_x"], 150.0 * eps * nx, rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(out["ccc_y"], 90.0 * eps * ny, rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(out["u_x"], clip(c.kp_x * ex + 150.0 * eps * nx, 10.0), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(out["u_y"], clip(c.kp_y * ey + 90.0 * eps * ny, 10.0), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.parametrize("sensor, q_order, delay", [("table", 4, 0), ("motor", 4, 2), ("table", 3, 1),
+                                                    ("motor", 5, 0)])
+def test_ccc_dob_is_the_ccc_law_minus_the_observer_on_the_applied_command(sensor, q_order, delay):
+    ref = circle()
+    x, y, theta_x, theta_y = meas = measurements(ref)
+    params = {"dob_sensor": sensor, "q_order": q_order, "dob_delay_steps_y": delay}
+    if q_order == 3:
+        params["q_rel_degree"] = 3
+    c = make_controller("ccc_dob", T, NOMINAL, params)
+    out = run(c, ref, meas)
+    ex, ey = ref["x"] - x, ref["y"] - y
+    nx, ny = -ref["ty"], ref["tx"]
+    eps = nx * ex + ny * ey
+    ucx, ucy = c.kp_x * ex + c.gp_x * eps * nx, c.kp_y * ey + c.gp_y * eps * ny
+    np.testing.assert_allclose(out["u_x"], clip(ucx - out["d_hat_x"], 10.0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["u_y"], clip(ucy - out["d_hat_y"], 10.0), rtol=1e-12, atol=1e-12)
+    motor = sensor == "motor"
+    dob_x, dob_y = (c.dob_motor_x, c.dob_motor_y) if motor else (c.dob_x, c.dob_y)
+    check_observer(dob_x, LEAD * theta_x if motor else x, out, "x")
+    check_observer(dob_y, LEAD * theta_y if motor else y, out, "y")
+    assert np.sum(np.abs(out["u_x"]) == 10.0) > 5 and np.sum(np.abs(out["u_y"]) == 10.0) > 5
+
+
+def friction_by_hand(s, v, coulomb, static, stribeck, presliding, viscous):
+    """The bristle force along a travel, the exact solution of dz/ds per sample (docs of friction_feedforward)."""
+    sigma0 = coulomb / presliding
+    z, force = 0.0, []
+    for k in range(len(s)):
+        ds = s[k] - s[k - 1] if k else 0.0
+        if ds:
+            g = coulomb + (static - coulomb) / (1.0 + (v[k] / stribeck) ** 2)
+            target = math.copysign(g, ds)
+            z = target + (z - target) * math.exp(-abs(ds) * sigma0 / g)
+        force.append(z + viscous * v[k])
+    return np.array(force)
+
+
+MECHANICS = PlantMechanics.from_table({
+    "coulomb_friction_x_N": 40.0, "static_friction_x_N": 60.0, "stribeck_velocity_x_m_s": 1e-3,
+    "presliding_travel_x_m": 1e-5, "viscous_friction_x_N_s_m": 3.0,
+    "coulomb_friction_y_N": 25.0, "static_friction_y_N": 37.5, "stribeck_velocity_y_m_s": 1e-3,
+    "presliding_travel_y_m": 1e-5})
+
+
+@pytest.mark.parametrize("blend_time_s", [0.0, 0.02])
+def test_2dof_is_feedforward_plus_friction_plus_ccc_minus_the_observer(blend_time_s):
+    """2dof with the friction feedforward (compliance off): every term from its equation (docs/controllers.md)."""
+    nominal = dataclasses.replace(NOMINAL, mechanics=MECHANICS)
+    ref = circle(-1.0)
+    x, y, theta_x, theta_y = meas = measurements(ref)
+    c = make_controller("2dof", T, nominal, {"compliance_ff": False, "blend_time_s": blend_time_s})
+    out = run(c, ref, meas)
+    axes = {}
+    for axis, (pos, theta, coulomb, static, viscous) in {"x": (x, theta_x, 40.0, 60.0, 3.0),
+                                                          "y": (y, theta_y, 25.0, 37.5, 0.0)}.items():
+        a = getattr(NOMINAL, axis)
+        ff = (a.J * ref[f"a{axis}"] + a.B * ref[f"v{axis}"]) / (a.K * a.lead_m_per_rad)
+        fric = a.lead_m_per_rad / a.K * friction_by_hand(ref[axis], ref[f"v{axis}"], coulomb, static, 1e-3, 1e-5,
+                                                         viscous)
+        np.testing.assert_allclose(out[f"u_ff_{axis}"], ff + fric, rtol=1e-9, atol=1e-12)
+        observed = a.lead_m_per_rad * theta
+        if blend_time_s:  # the scale's reading through a first-order low-pass, from the first sample's offset
+            alpha = T / (blend_time_s + T)
+            difference = pos - observed
+            blended = signal.lfilter([alpha], [1.0, alpha - 1.0], difference, zi=[(1 - alpha) * difference[0]])[0]
+            observed = observed + blended
+        axes[axis] = (ff, fric, observed)
+    eps, (nx, ny) = osculating(ref, x, y)
+    np.testing.assert_allclose(out["contour_estimate"], eps, rtol=1e-9, atol=1e-15)
+    for axis, pos, n, gp, kp, dob in (("x", x, nx, c.gp_x, c.kp_x, c.dob_motor_x), ("y", y, ny, c.gp_y, c.kp_y,
+                                                                                      c.dob_motor_y)):
+        ff, fric, observed = axes[axis]
+        uc = kp * (ref[axis] - pos) + gp * eps * n
+        np.testing.assert_allclose(out[f"u_{axis}"], clip(uc + ff + fric - out[f"d_hat_{axis}"], 10.0),
+                                   rtol=1e-12, atol=1e-11)
+        check_observer(dob, observed, out, axis, u_known=fric)
+    assert np.sum(out["u_x"] == 10.0) > 3 and np.sum(out["u_y"] == -10.0) > 3
+
+
+def test_2dof_feedforward_advanced_by_its_steps_per_axis():
+    """ff_advance_steps_x = 2, _y = 0.5: velocity advanced by a·τ, acceleration extrapolated with its last change."""
+    ref = circle()
+    meas = measurements(ref)
+    c = make_controller("2dof", T, NOMINAL, {"ff_advance_steps_x": 2.0, "ff_advance_steps_y": 0.5,
+                                             "dob_sensor": "table"})
+    out = run(c, ref, meas)
+    for axis, steps in (("x", 2.0), ("y", 0.5)):
+        a = getattr(NOMINAL, axis)
+        acc = ref[f"a{axis}"]
+        previous = np.concatenate([[acc[0]], acc[:-1]])
+        ahead_acc = acc + (acc - previous) * steps
+        ahead_vel = ref[f"v{axis}"] + acc * steps * T
+        expected = (a.J * ahead_acc + a.B * ahead_vel) / (a.K * a.lead_m_per_rad)
+        np.testing.assert_allclose(out[f"u_ff_{axis}"], expected, rtol=1e-9, atol=1e-12)
