@@ -10,6 +10,7 @@ must deliver the SI values the hand computation gives: the offsets of signals an
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -176,3 +177,110 @@ def test_a_variables_own_relative_quantity_is_read_in_fmi2_and_fmi3():
     </ModelVariables></fmiModelDescription>"""
     assert stated_relative_quantities(fmi2) == {"dT": True, "T": False}
     assert stated_relative_quantities(fmi3) == {"dT": True}
+
+
+# -- the plant file's unit parsing, function by function, on the edited archive ----------------------------------
+
+@pytest.fixture(scope="module")
+def archive(plant_file):
+    from cosim.fmi import FmuArchive
+
+    return FmuArchive(plant_file.parent / "inch_table.fmu")
+
+
+def test_the_conversions_of_a_variable_from_its_unit_or_scale(archive):
+    from cosim.plants.plantfile.variables import raw_to_si
+    from cosim.plants.units import Affine
+
+    var = archive.variables
+    assert raw_to_si(archive, var["x"], "here", None, None)[0] == Affine(INCH_M, HOME_M)
+    to_si, unit = raw_to_si(archive, var["x0"], "here", None, None)
+    assert (to_si.gain, to_si.offset, unit.name) == (INCH_M, HOME_M, "in_home")
+    to_si, unit = raw_to_si(archive, var["y"], "here", None, None)  # relative: the offset does not apply
+    assert (to_si.gain, to_si.offset) == (INCH_M, 0.0)
+    to_si, unit = raw_to_si(archive, var["u_x"], "here", 0.25, None)  # no unit: the stated scale, no dimension
+    assert (to_si.gain, to_si.offset, unit) == (0.25, 0.0, None)
+    to_si, unit = raw_to_si(archive, var["theta_x"], "here", None, "mrad")
+    assert (to_si.gain, to_si.offset, unit.name) == (pytest.approx(1e-3, rel=1e-15), 0.0, "mrad")
+    with pytest.raises(ConfigError, match=r"here: inch_table.fmu's variable 'u_x' declares no unit.*state "
+                                          r"from_scale = .* or from_unit"):
+        raw_to_si(archive, var["u_x"], "here", None, None, keys=("from_scale", "from_unit"))
+    with pytest.raises(ConfigError, match=r"declares the unit 'in_home' for 'x'.*remove scale"):
+        raw_to_si(archive, var["x"], "here", 1e-3, None)
+    with pytest.raises(ConfigError, match="give unit or scale, not both"):
+        raw_to_si(archive, var["theta_x"], "here", 1e-3, "mrad")
+    for bad in ("1", True, math.nan):
+        with pytest.raises(ConfigError, match="scale must be a finite number"):
+            raw_to_si(archive, var["u_x"], "here", bad, None)
+
+
+def test_a_stated_unit_must_agree_with_the_declared_one_unless_overridden(archive):
+    from cosim.plants.plantfile.variables import declared_unit
+
+    var = archive.variables["x"]
+    assert declared_unit(archive, var, "here", None).name == "in_home"
+    same = declared_unit(archive, archive.variables["d_y"], "here", "N.m")  # as declared: accepted
+    assert same.factor == 1.0
+    with pytest.raises(ConfigError, match=r"unit = \"inch\" contradicts .*\(1 in_home = 0.0254 SI, 1 inch = 0.0254 SI\)"):
+        declared_unit(archive, var, "here", "inch")  # same factor, but the declared unit has an offset
+    with pytest.raises(ConfigError, match=r"unit = \"cN.m\" contradicts"):
+        declared_unit(archive, archive.variables["d_y"], "here", "cN.m")
+    assert declared_unit(archive, var, "here", "inch", on_purpose=True).offset == 0.0
+    assert declared_unit(archive, archive.variables["u_x"], "here", None) is None
+
+
+def test_units_that_differ_below_a_part_in_a_billion_are_the_same():
+    from cosim.plants.plantfile.variables import _same_unit
+    from cosim.plants.units import Unit
+
+    metre = (0, 1, 0, 0, 0, 0, 0, 0)
+    base = Unit("a", metre, 0.0254, 0.003)
+    assert _same_unit(base, Unit("b", metre, 0.0254 * (1 + 5e-10), 0.003 * (1 - 5e-10)))
+    assert not _same_unit(base, Unit("b", metre, 0.0254 * (1 + 2e-9), 0.003))
+    assert not _same_unit(base, Unit("b", metre, 0.0254, 0.003 * (1 + 2e-9)))
+    assert _same_unit(Unit("c", metre, 1.0, 0.0), Unit("d", metre, 1.0, 5e-13))  # offsets near 0: absolute
+    assert not _same_unit(Unit("c", metre, 1.0, 0.0), Unit("d", metre, 1.0, 2e-12))
+    assert not _same_unit(base, Unit("e", (0, 0, 1, 0, 0, 0, 0, 0), 0.0254, 0.003))
+
+
+def test_gain_sign_and_gain_unit():
+    from cosim.plants.plantfile.variables import read_gain
+
+    gain, unit = read_gain({"gain": 2.5, "sign": -1, "gain_unit": "mm/V"}, "here")
+    assert gain == pytest.approx(-2.5e-3, rel=1e-15) and unit.exponents == (-1, -1, 3, 1, 0, 0, 0, 0)
+    assert read_gain({}, "here")[0] == 1.0 and read_gain({"sign": 1}, "here")[0] == 1.0
+    for sign in (2, 0, True, "-1"):
+        with pytest.raises(ConfigError, match="sign must be 1 or -1"):
+            read_gain({"sign": sign}, "here")
+    with pytest.raises(ConfigError, match="gain_unit cannot have an offset"):
+        read_gain({"gain_unit": "degC"}, "here")
+    with pytest.raises(ConfigError, match="here: gain must be a finite number"):
+        read_gain({"gain": math.inf}, "here")
+
+
+def test_which_variables_can_carry_what(archive):
+    from cosim.errors import VariableError
+    from cosim.plants.plantfile.variables import check_causality, check_settable, find_variable
+
+    variables = archive.variables
+    with pytest.raises(VariableError, match=r"here: name the FMU variable .*outputs are: x, y, theta_x"):
+        find_variable(archive, None, "here", "output")
+    with pytest.raises(VariableError, match=r"inputs are: u_x, u_y, d_x, d_y$"):
+        find_variable(archive, "", "here", "input")
+    with pytest.raises(VariableError, match=r"parameters are: x0, y0, J_x"):
+        find_variable(archive, "", "here", "parameter")
+    assert find_variable(archive, "x", "here", "output") is variables["x"]
+    with pytest.raises(VariableError, match="^here: "):
+        find_variable(archive, "nowhere", "here", "output")
+    check_causality(variables["u_x"], archive, "here", "input")
+    check_causality(variables["x_true"], archive, "here", "output")
+    check_causality(variables["J_x"], archive, "here", "start")
+    with pytest.raises(VariableError, match="'x' of inch_table.fmu is a Real output, not a Real input"):
+        check_causality(variables["x"], archive, "here", "input")
+    with pytest.raises(VariableError, match="'J_x' of inch_table.fmu is a Real parameter; a measured signal"):
+        check_causality(variables["J_x"], archive, "here", "output")
+    with pytest.raises(VariableError, match="'nonlinear' of inch_table.fmu is Boolean, not Real"):
+        check_causality(variables["nonlinear"], archive, "here", "start")
+    with pytest.raises(VariableError, match="'x' of inch_table.fmu is a continuous output and cannot be set"):
+        check_settable(variables["x"], archive, "here")
+    check_settable(variables["u_x"], archive, "here")  # an input may be set before the run
