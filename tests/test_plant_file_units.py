@@ -284,3 +284,47 @@ def test_which_variables_can_carry_what(archive):
     with pytest.raises(VariableError, match="'x' of inch_table.fmu is a continuous output and cannot be set"):
         check_settable(variables["x"], archive, "here")
     check_settable(variables["u_x"], archive, "here")  # an input may be set before the run
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('theta_y = {', 'v_z = "x"\ntheta_y = {', r"\[signals\] v_z: unknown signal"),
+    ('u_y = { fmu = "b", variable = "u_y", gain = 2.0 }', 'u_y = 3', r"u_y: write \{ fmu = .* got 3"),
+    ('u_y = { fmu = "b", variable = "u_y", gain = 2.0 }', 'u_y = "u_y"', r"the plant has several FMUs \(a, b\)"),
+    ('u_y = { fmu = "b",', 'u_y = { fmu = "c",', r"no \[fmu\.c\] table\..* FMUs: a, b"),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "x", unit_override = 1 }',
+     "unit_override must be true or false, got 1"),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "x", unit_override = true }',
+     r"unit_override = true needs the unit it puts in place"),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "x", unit = "inch", unit_override = true }',
+     None),
+    ('[[connections]]', '[model_parameters]\nJ_z = "J_x"\n\n[[connections]]', r"J_z: not a rotary model parameter"),
+    ('from = "a.x"', 'from = "x"', r"from: write \"FMU\.variable\" with FMU one of a, b, got 'x'"),
+    ('from = "a.x"', 'from = "c.x"', r"from: write \"FMU\.variable\" with FMU one of a, b, got 'c\.x'"),
+    ('to = "b.d_x"', 'to = "a.d_x"', "connects a to itself"),
+    ('to_unit = "N.cm"', 'to_unit = "N.cm"\nsign = -1', None),
+])
+def test_what_a_plant_file_may_not_say(plant_file, tmp_path, old, new, message):
+    text = plant_file.read_text()
+    assert old in text, old
+    path = tmp_path / "variant.toml"
+    path.write_text(text.replace(old, new, 1))
+    if message is None:
+        with load_plant_file(path) as plant:
+            assert plant.outputs["x"].affine.gain == pytest.approx(INCH_M, rel=1e-15)
+            assert plant.connections[0].affine.gain == pytest.approx(
+                (-1 if "sign" in new else 1) * 5.0 * INCH_M * 100.0, rel=1e-15)
+            assert plant.outputs["x"].affine.offset == (0.0 if "inch" in new else HOME_M)
+        return
+    with pytest.raises(ConfigError, match=message):
+        load_plant_file(path)
+
+
+def test_connections_must_be_tables(plant_file, tmp_path):
+    text = plant_file.read_text()
+    head = text[:text.index("[[connections]]")]
+    for tail, message in (("connections = 3\n", "write each connection as a \\[\\[connections\\]\\] table"),
+                          ("connections = [3]\n", "must be a table with from = ")):
+        path = tmp_path / "bad.toml"
+        path.write_text(tail + head)  # a top-level key, before any table
+        with pytest.raises(ConfigError, match=message):
+            load_plant_file(path)
