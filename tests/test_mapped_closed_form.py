@@ -89,7 +89,7 @@ def two_instances(order=("a", "b")):
     units = {"a": FmuUnit("a", A, {"p_a": 1.5}), "b": FmuUnit("b", B, {})}
     inputs = {"d_x": Route("d_x", "b", "u", D_X), "d_y": Route("d_y", "b", "u", D_Y),
               "u_x": Route("u_x", "a", "a_in", U_X), "u_y": Route("u_y", "a", "w", U_Y)}
-    outputs = {"x": Route("x", "a", "y_out", X), "y": Route("y", "b", "z_out", Y)}
+    outputs = {"y": Route("y", "b", "z_out", Y), "x": Route("x", "a", "y_out", X)}  # output_names set the order
     connections = [Connection("a", "y_out", "b", "u", A_TO_B), Connection("b", "z_out", "a", "w", B_TO_A),
                    Connection("a", "q_out", "b", "u", Q_TO_B)]
     return MappedPlant([units[k] for k in order], inputs, outputs, connections,
