@@ -215,3 +215,79 @@ def test_2dof_feedforward_advanced_by_its_steps_per_axis():
         ahead_vel = ref[f"v{axis}"] + acc * steps * T
         expected = (a.J * ahead_acc + a.B * ahead_vel) / (a.K * a.lead_m_per_rad)
         np.testing.assert_allclose(out[f"u_ff_{axis}"], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_2dof_spring_feedforward_is_lead_k_travel_over_kn():
+    """A spring to ground of k N/m: lead k (r - r_0) / Kn on top of the model feedforward, r_0 the first reference."""
+    nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table({"ground_stiffness_x_N_m": 2e4}))
+    ref = circle()
+    meas = measurements(ref)
+    out = run(make_controller("2dof", T, nominal, {"dob_sensor": "table"}), ref, meas)
+    a = NOMINAL.x
+    ff = (a.J * ref["ax"] + a.B * ref["vx"]) / (a.K * a.lead_m_per_rad)
+    spring = a.lead_m_per_rad * 2e4 / a.K * (ref["x"] - ref["x"][0])
+    np.testing.assert_allclose(out["u_ff_x"], ff + spring, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(out["u_ff_y"], (NOMINAL.y.J * ref["ay"] + NOMINAL.y.B * ref["vy"])
+                               / (NOMINAL.y.K * NOMINAL.y.lead_m_per_rad), rtol=1e-9, atol=1e-12)
+    off = run(make_controller("2dof", T, nominal, {"dob_sensor": "table", "spring_ff": False}), ref, meas)
+    np.testing.assert_allclose(off["u_ff_x"], ff, rtol=1e-9, atol=1e-12)
+    c = make_controller("2dof", T, nominal)
+    assert c.parameters()["spring_ff_V_per_m"] == pytest.approx({"x": a.lead_m_per_rad * 2e4 / a.K, "y": 0.0})
+    from cosim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="spring_ff=true needs the y axis's ground stiffness"):
+        make_controller("2dof", T, nominal, {"spring_ff": True})
+
+
+def test_the_circular_estimate_at_the_centre_of_curvature_falls_back_to_eq_12():
+    from cosim.controllers import circular_contour_error
+
+    # a CCW circle of radius R about the origin, the reference at (R, 0), the table at the centre: e = (R, 0)
+    speed = 0.05
+    eps, nx, ny = circular_contour_error(RADIUS, 0.0, 0.0, 1.0, 0.0, speed, -speed ** 2 / RADIUS, 0.0)
+    assert (eps, nx, ny) == (-RADIUS, -1.0, 0.0)  # eq. 12, n . e with n = (-1, 0): no direction at the centre
+
+
+def test_parameters_that_are_no_finite_numbers_are_refused():
+    from cosim.controllers._blocks import as_float, as_int
+    from cosim.errors import ConfigError
+
+    for bad in (math.inf, "nan", "-inf"):
+        with pytest.raises(ConfigError, match="must be finite"):
+            as_float("kp_x", bad)
+    for bad in ("four", None, [4]):
+        with pytest.raises(ConfigError, match="must be an integer, got"):
+            as_int("q_order", bad, minimum=2)
+    assert as_float("gp_x", "0", minimum=0.0) == 0.0 and as_int("q_order", "4.0", minimum=2) == 4
+    with pytest.raises(ConfigError, match="must be >= 0.0"):
+        as_float("gp_x", -1e-12, minimum=0.0)
+    with pytest.raises(ConfigError, match="must be > 0"):
+        as_float("tau_s", 0.0, positive=True)
+    with pytest.raises(ConfigError, match="integer >= 2"):
+        as_int("q_order", 1, minimum=2)
+
+
+def test_what_the_friction_plan_leaves_out_and_says_so():
+    from cosim.controllers._blocks import plan_compensation
+    from cosim.control.mechanics import PlantMechanics
+
+    known = PlantMechanics.from_table({"coulomb_friction_x_N": 40.0, "static_friction_x_N": 60.0,
+                                       "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6}).x
+    term = plan_compensation("x", known, "auto", "auto", 2.0)
+    assert term.friction_on and term.static_N == 40.0 and term.stribeck_m_s is None and term.presliding_m == 0.0
+    assert any("static friction left out" in n for n in term.notes)
+    assert any("presliding_travel_x_m unknown" in n for n in term.notes)
+    force = 20.0 * 3.0 + 40.0
+    assert term.deflection_m(3.0, 40.0) == pytest.approx(force / 7e6, rel=1e-15)  # no backlash stated
+    off = plan_compensation("x", known, False, False, 2.0)
+    assert not off.friction_on and not off.compliance_on and off.deflection_m(3.0, 40.0) == 0.0
+    assert off.friction_model()(0.01, 0.1) == 0.0
+    assert off.notes == ("friction_ff off (switched off)", "compliance_ff off (switched off)")
+
+
+def test_the_2dof_loop_for_analysis_has_the_blend_only_on_the_motor_encoder():
+    motor = make_controller("2dof", T, NOMINAL, {"blend_time_s": 0.02})
+    table = make_controller("2dof", T, NOMINAL, {"dob_sensor": "table"})
+    assert motor.axis_loop("x").blend_alpha == pytest.approx(T / (0.02 + T), rel=1e-15)
+    assert motor.axis_loop("y").observer_sensor == "motor"
+    assert table.axis_loop("x").blend_alpha == 0.0 and table.axis_loop("x").observer_sensor == "table"
