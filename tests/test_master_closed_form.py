@@ -318,3 +318,95 @@ def test_a_layout_the_loop_cannot_use_is_refused():
     m = master()
     assert m.command_column == 1 + 2 + 2 and m.signal_column == 7 and m.output_column == 12
     assert Master(Drift(), H, STOP).command_column == 1 + 4
+
+
+def test_a_reset_that_fails_is_reported_and_nothing_is_stepped():
+    class BadReset(Echo):
+        def reset(self):
+            raise ValueError("no memory")
+
+    class ExitReset(Echo):
+        def reset(self):
+            raise SystemExit(2)
+
+    class ConfigReset(Echo):
+        def reset(self):
+            raise ConfigError("the controller's own words")
+
+    for controller, message in ((BadReset, "the controller's reset() raised ValueError: no memory; nothing was stepped"),
+                                (ExitReset, "the controller's reset() called sys.exit(2); nothing was stepped")):
+        plant, keep = Drift(), Keep()
+        outcome = Master(plant, H, STOP, controller(H, NominalPlant.canonical()), Arc(), observers=[keep]).run()
+        assert message == str(outcome.error) and outcome.steps == 0 and plant.steps == [] and plant.closed == 1
+        assert keep.parts == [] and keep.outcome is outcome
+    plant = Drift()
+    with pytest.raises(ConfigError, match="the controller's own words"):  # a configuration error is raised
+        Master(plant, H, STOP, ConfigReset(H, NominalPlant.canonical()), Arc()).run()
+    assert plant.closed == 1
+
+
+def test_a_plant_that_cannot_start_closes_and_reports():
+    class NoStart(Drift):
+        def start(self, *args):
+            raise SimulationError("the FMU refused its parameters", 0.0)
+
+    plant = NoStart()
+    outcome = Master(plant, H, STOP).run()
+    assert str(outcome.error) == "the FMU refused its parameters" and outcome.steps == 0 and plant.closed == 1
+
+
+def test_an_observer_that_cannot_write_loses_the_result_with_a_reason():
+    import errno
+
+    from cosim.errors import OutputError
+
+    class Full(Keep):
+        def __init__(self, at):
+            self.at = at
+
+        def chunk(self, rows):
+            if self.at == "chunk" and len(self.parts) == 1:
+                raise OSError(errno.ENOSPC, "No space left on device", "timeseries.csv")
+            super().chunk(rows)
+
+        def finish(self, outcome):
+            super().finish(outcome)
+            if self.at == "finish":
+                raise OSError(errno.ENOSPC, "No space left on device", "timeseries.csv")
+
+    for at in ("chunk", "finish"):
+        plant, full = Drift(), Full(at)
+        outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), observers=[full],
+                         start_time_s=T0, chunk_steps=5).run()
+        assert isinstance(outcome.error, OutputError) and "the disk is full" in str(outcome.error)
+        assert plant.closed == 1
+    assert outcome.steps == 23  # every row was stepped before the last write failed
+
+
+def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
+    import os
+    import signal as signals
+
+    class Interrupts(Echo):
+        def update(self, t_s, ref, meas):
+            if t_s > T0 + 10.5 * H:
+                os.kill(os.getpid(), signals.SIGINT)
+            return super().update(t_s, ref, meas)
+
+    class StopsInObserver(Keep):
+        def chunk(self, rows):
+            super().chunk(rows)
+            if len(self.parts) == 2:
+                os.kill(os.getpid(), signals.SIGINT)
+
+    keep = Keep()
+    outcome = Master(Drift(), H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                     start_time_s=T0, chunk_steps=4).run()
+    assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.272 s")
+    # the row the controller was interrupted in is kept (its outputs were read), not stepped
+    assert outcome.error.exit_code == 130 and len(keep.col("time")) == 12 and outcome.steps == 11
+    later = StopsInObserver()  # outside the stepping: the chunk in hand is recorded, then the run stops
+    outcome = Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
+                     start_time_s=T0, chunk_steps=4).run()
+    assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.264 s") and len(later.col("time")) == 8
+    assert signals.getsignal(signals.SIGINT) is signals.default_int_handler
