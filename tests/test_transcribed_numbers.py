@@ -121,27 +121,30 @@ def test_ccc_is_kp_e_plus_gp_eps_n(estimate, direction):
     np.testing.assert_allclose(out["u_y"], clip(c.kp_y * ey + 90.0 * eps * ny, 10.0), rtol=1e-12, atol=1e-13)
 
 
-@pytest.mark.parametrize("sensor, q_order, delay", [("table", 4, 0), ("motor", 4, 2), ("table", 3, 1),
-                                                    ("motor", 5, 0)])
-def test_ccc_dob_is_the_ccc_law_minus_the_observer_on_the_applied_command(sensor, q_order, delay):
+@pytest.mark.parametrize("sensor, q_order, delay, u_max", [("table", 4, 0, 10.0), ("motor", 4, 2, 10.0),
+                                                           ("table", 3, 1, 10.0), ("motor", 5, 0, 10.0),
+                                                           ("table", 4, 0, 0.8), ("motor", 5, 1, 0.6)])
+def test_ccc_dob_is_the_ccc_law_minus_the_observer_on_the_applied_command(sensor, q_order, delay, u_max):
     ref = circle()
     x, y, theta_x, theta_y = meas = measurements(ref)
     params = {"dob_sensor": sensor, "q_order": q_order, "dob_delay_steps_y": delay}
     if q_order == 3:
         params["q_rel_degree"] = 3
-    c = make_controller("ccc_dob", T, NOMINAL, params)
+    nominal = dataclasses.replace(NOMINAL, x=dataclasses.replace(NOMINAL.x, u_max=u_max),
+                                  y=dataclasses.replace(NOMINAL.y, u_max=u_max))
+    c = make_controller("ccc_dob", T, nominal, params)
     out = run(c, ref, meas)
     ex, ey = ref["x"] - x, ref["y"] - y
     nx, ny = -ref["ty"], ref["tx"]
     eps = nx * ex + ny * ey
     ucx, ucy = c.kp_x * ex + c.gp_x * eps * nx, c.kp_y * ey + c.gp_y * eps * ny
-    np.testing.assert_allclose(out["u_x"], clip(ucx - out["d_hat_x"], 10.0), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(out["u_y"], clip(ucy - out["d_hat_y"], 10.0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["u_x"], clip(ucx - out["d_hat_x"], u_max), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["u_y"], clip(ucy - out["d_hat_y"], u_max), rtol=1e-12, atol=1e-12)
     motor = sensor == "motor"
     dob_x, dob_y = (c.dob_motor_x, c.dob_motor_y) if motor else (c.dob_x, c.dob_y)
     check_observer(dob_x, LEAD * theta_x if motor else x, out, "x")
     check_observer(dob_y, LEAD * theta_y if motor else y, out, "y")
-    assert np.sum(np.abs(out["u_x"]) == 10.0) > 5 and np.sum(np.abs(out["u_y"]) == 10.0) > 5
+    assert np.sum(np.abs(out["u_x"]) == u_max) > 5 and np.sum(np.abs(out["u_y"]) == u_max) > 5
 
 
 def friction_by_hand(s, v, coulomb, static, stribeck, presliding, viscous):
@@ -165,13 +168,14 @@ MECHANICS = PlantMechanics.from_table({
     "presliding_travel_y_m": 1e-5})
 
 
-@pytest.mark.parametrize("blend_time_s", [0.0, 0.02])
-def test_2dof_is_feedforward_plus_friction_plus_ccc_minus_the_observer(blend_time_s):
+@pytest.mark.parametrize("blend_time_s, q_order", [(0.0, 4), (0.02, 4), (0.02, 5)])
+def test_2dof_is_feedforward_plus_friction_plus_ccc_minus_the_observer(blend_time_s, q_order):
     """2dof with the friction feedforward (compliance off): every term from its equation (docs/controllers.md)."""
     nominal = dataclasses.replace(NOMINAL, mechanics=MECHANICS)
     ref = circle(-1.0)
     x, y, theta_x, theta_y = meas = measurements(ref)
-    c = make_controller("2dof", T, nominal, {"compliance_ff": False, "blend_time_s": blend_time_s})
+    c = make_controller("2dof", T, nominal, {"compliance_ff": False, "blend_time_s": blend_time_s,
+                                             "q_order": q_order})
     out = run(c, ref, meas)
     axes = {}
     for axis, (pos, theta, coulomb, static, viscous) in {"x": (x, theta_x, 40.0, 60.0, 3.0),
@@ -291,3 +295,59 @@ def test_the_2dof_loop_for_analysis_has_the_blend_only_on_the_motor_encoder():
     assert motor.axis_loop("x").blend_alpha == pytest.approx(T / (0.02 + T), rel=1e-15)
     assert motor.axis_loop("y").observer_sensor == "motor"
     assert table.axis_loop("x").blend_alpha == 0.0 and table.axis_loop("x").observer_sensor == "table"
+
+
+def test_2dof_compliance_shifts_the_observer_by_the_deflection_and_moves_the_motor_through_it():
+    """Screw stiffness, backlash (turn-over force 3 N) and friction: delta = F/k + (b/2) F / sqrt(F^2 + Fb^2) with
+    F = m a + F_fric; the observer sees lead theta - delta; the motor's extra command is Pn^-1 of delta by central
+    differences, the next delta from the reference extrapolated one sample (a second friction model ahead)."""
+    table = {"coulomb_friction_x_N": 40.0, "static_friction_x_N": 60.0, "stribeck_velocity_x_m_s": 1e-3,
+             "presliding_travel_x_m": 1e-5, "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6,
+             "backlash_x_m": 2e-6, "moving_mass_y_kg": 8.0, "screw_stiffness_y_N_m": 3e6}
+    nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table(table))
+    ref = circle()
+    x, y, theta_x, theta_y = meas = measurements(ref)
+    c = make_controller("2dof", T, nominal, {"blend_time_s": 0.0, "backlash_force_N": 3.0})
+    out = run(c, ref, meas)
+    for axis, pos, theta, mass, k, b, friction in (
+            ("x", x, theta_x, 20.0, 7e6, 2e-6, (40.0, 60.0, 1e-3, 1e-5, 0.0)), ("y", y, theta_y, 8.0, 3e6, 0.0, None)):
+        a = getattr(NOMINAL, axis)
+        s, v, acc = ref[axis], ref[f"v{axis}"], ref[f"a{axis}"]
+        fric = friction_by_hand(s, v, *friction) if friction else np.zeros(N)
+        # the model one sample ahead: started at the first reference, then fed the extrapolated ones
+        s_ahead = np.concatenate([[s[0]], s + v * T + acc * T * T / 2])
+        v_ahead = np.concatenate([[v[0]], v + acc * T])
+        fric_ahead = (friction_by_hand(s_ahead, v_ahead, *friction) if friction else np.zeros(N + 1))[1:]
+
+        def delta(force):
+            return force / k + 0.5 * b * force / np.sqrt(force ** 2 + 3.0 ** 2)
+
+        now = delta(mass * acc + fric)
+        a_previous = np.concatenate([[acc[0]], acc[:-1]])
+        following = delta(mass * (2.0 * acc - a_previous) + fric_ahead)
+        previous = np.concatenate([[now[0]], now[:-1]])
+        gain_acc, gain_vel = a.J / (a.K * a.lead_m_per_rad), a.B / (a.K * a.lead_m_per_rad)
+        u_delta = gain_acc * (following - 2.0 * now + previous) / T ** 2 + gain_vel * (following - previous) / (2 * T)
+        ff = gain_acc * acc + gain_vel * v
+        u_known = a.lead_m_per_rad / a.K * fric + u_delta
+        np.testing.assert_allclose(out[f"u_ff_{axis}"], ff + u_known, rtol=1e-8, atol=1e-10)
+        check_observer(getattr(c, f"dob_motor_{axis}"), a.lead_m_per_rad * theta - now, out, axis, u_known=u_known)
+
+
+def test_friction_feedforward_edges():
+    """No Stribeck velocity: Coulomb only; a Coulomb force of zero or below 1 N; standing still holds the force."""
+    from cosim.controllers._blocks import friction_feedforward
+
+    no_peak = friction_feedforward(40.0, 60.0, None, 0.0)
+    no_peak(0.0, 0.0)
+    assert no_peak(1e-3, 1e-4) == 40.0  # the static excess needs a Stribeck velocity
+    stribeck_only = friction_feedforward(0.0, 10.0, 1e-3, 1e-5)  # no Coulomb force: no bristle stiffness
+    stribeck_only(0.0, 0.0)
+    assert stribeck_only(1e-6, 0.0) == 10.0
+    small = friction_feedforward(0.5, 0.5, None, 1e-5)  # sigma0 = 5e4 N/m
+    small(0.0, 0.1)
+    assert small(2e-6, 0.1) == pytest.approx(0.5 * (1.0 - math.exp(-2e-6 * 5e4 / 0.5)), rel=1e-12)
+    sharp = friction_feedforward(40.0, 40.0, None, 0.0)
+    sharp(0.0, 0.0)
+    assert sharp(1e-6, 0.01) == 40.0 and sharp(1e-6, 0.0) == 40.0  # standing still: held
+    assert sharp(0.0, -0.01) == -40.0
