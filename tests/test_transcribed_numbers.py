@@ -351,3 +351,55 @@ def test_friction_feedforward_edges():
     sharp(0.0, 0.0)
     assert sharp(1e-6, 0.01) == 40.0 and sharp(1e-6, 0.0) == 40.0  # standing still: held
     assert sharp(0.0, -0.01) == -40.0
+
+
+@pytest.mark.parametrize("axis, table, expected, notes", [
+    ("x", {}, {"friction_on": False, "compliance_on": False},
+     ("friction_ff off: coulomb_friction_x_N unknown",
+      "compliance_ff off: moving_mass_x_kg and screw_stiffness_x_N_m unknown")),
+    ("y", {"moving_mass_y_kg": 8.0}, {"compliance_on": False},
+     ("friction_ff off: coulomb_friction_y_N unknown", "compliance_ff off: screw_stiffness_y_N_m unknown")),
+    ("y", {"static_friction_y_N": 30.0, "presliding_travel_y_m": 1e-5, "screw_stiffness_y_N_m": 3e6},
+     {"friction_on": True, "coulomb_N": 30.0, "static_N": 30.0, "stribeck_m_s": None, "presliding_m": 1e-5},
+     ("compliance_ff off: moving_mass_y_kg unknown",)),
+    ("x", {"viscous_friction_x_N_s_m": 3.0}, {"friction_on": True, "coulomb_N": 0.0, "static_N": 0.0,
+                                             "viscous_N_s_m": 3.0, "presliding_m": 0.0},
+     ("compliance_ff off: moving_mass_x_kg and screw_stiffness_x_N_m unknown",)),
+    ("x", {"coulomb_friction_x_N": 40.0, "static_friction_x_N": 60.0, "stribeck_velocity_x_m_s": 1e-3,
+           "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6, "backlash_x_m": 2e-6},
+     {"friction_on": True, "coulomb_N": 40.0, "static_N": 60.0, "stribeck_m_s": 1e-3, "presliding_m": 0.0,
+      "viscous_N_s_m": 0.0, "compliance_on": True, "mass_kg": 20.0, "stiffness_N_m": 7e6, "backlash_m": 2e-6},
+     ("presliding_travel_x_m unknown: the friction feedforward reverses at once",)),
+    ("x", {"coulomb_friction_x_N": 40.0, "static_friction_x_N": 40.0, "stribeck_velocity_x_m_s": 1e-3,
+           "presliding_travel_x_m": 1e-5, "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6},
+     {"friction_on": True, "static_N": 40.0, "stribeck_m_s": None, "backlash_m": 0.0}, ()),
+    ("x", {"coulomb_friction_x_N": 0.0, "static_friction_x_N": 0.0, "viscous_friction_x_N_s_m": 0.0},
+     {"friction_on": False}, ("friction_ff off: the plant knowledge states no friction",
+                              "compliance_ff off: moving_mass_x_kg and screw_stiffness_x_N_m unknown")),
+    ("x", {"coulomb_friction_x_N": 0.0, "static_friction_x_N": 10.0, "stribeck_velocity_x_m_s": 1e-3},
+     {"friction_on": True, "coulomb_N": 0.0, "static_N": 10.0, "stribeck_m_s": 1e-3},
+     ("compliance_ff off: moving_mass_x_kg and screw_stiffness_x_N_m unknown",)),
+])
+def test_the_compensation_plan_of_what_is_known(axis, table, expected, notes):
+    from cosim.controllers._blocks import plan_compensation
+
+    term = plan_compensation(axis, getattr(PlantMechanics.from_table(table), axis), "auto", "auto", 2.5)
+    assert term.axis == axis and term.backlash_force_N == 2.5 and term.notes == notes
+    assert {k: getattr(term, k) for k in expected} == expected
+
+
+def test_a_term_required_without_its_numbers_names_the_keys_to_state():
+    from cosim.controllers._blocks import plan_compensation
+    from cosim.errors import ConfigError
+
+    nothing = PlantMechanics.from_table({}).y
+    with pytest.raises(ConfigError, match=r"friction_ff=true needs the y axis's friction: state coulomb_friction_y_N "
+                                          r"\(or static_friction_y_N, viscous_friction_y_N_s_m\)"):
+        plan_compensation("y", nothing, True, "auto", 2.0)
+    with pytest.raises(ConfigError, match="compliance_ff=true needs the y axis's moving_mass_y_kg and "
+                                          "screw_stiffness_y_N_m"):
+        plan_compensation("y", nothing, "auto", True, 2.0)
+    known = PlantMechanics.from_table({"coulomb_friction_y_N": 5.0, "moving_mass_y_kg": 1.0,
+                                       "screw_stiffness_y_N_m": 1e6}).y
+    on = plan_compensation("y", known, True, True, 2.0)
+    assert on.friction_on and on.compliance_on and on.coulomb_N == 5.0
