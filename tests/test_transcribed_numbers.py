@@ -403,3 +403,36 @@ def test_a_term_required_without_its_numbers_names_the_keys_to_state():
                                        "screw_stiffness_y_N_m": 1e6}).y
     on = plan_compensation("y", known, True, True, 2.0)
     assert on.friction_on and on.compliance_on and on.coulomb_N == 5.0
+
+
+@pytest.mark.parametrize("check, message", [
+    (lambda b: b.as_bool("feedforward", "maybe"), "controller parameter feedforward must be true or false, got 'maybe'"),
+    (lambda b: b.as_switch("friction_ff", "perhaps"),
+     "controller parameter friction_ff must be true, false or auto, got 'perhaps'"),
+    (lambda b: b.as_choice("dob_sensor", "laser", ("table", "motor")),
+     "controller parameter dob_sensor must be one of table, motor, got 'laser'"),
+    (lambda b: b.as_float("kp_x", "fast"), "controller parameter kp_x must be a number, got 'fast'"),
+    (lambda b: b.as_float("kp_x", "inf"), "controller parameter kp_x must be finite, got 'inf'"),
+    (lambda b: b.as_float("tau_s", -1.0, positive=True), "controller parameter tau_s must be > 0, got -1.0"),
+    (lambda b: b.as_float("gp_x", -1.0, minimum=0.0), "controller parameter gp_x must be >= 0.0, got -1.0"),
+    (lambda b: b.as_int("q_order", "four", minimum=2), "controller parameter q_order must be an integer, got 'four'"),
+    (lambda b: b.as_int("q_order", 2.5, minimum=2), "controller parameter q_order must be an integer >= 2, got 2.5"),
+    (lambda b: b.as_coefficients("q_coefficients", "1,x"),
+     "controller parameter q_coefficients[1] must be a number, got 'x'"),
+])
+def test_a_bad_controller_parameter_is_named_with_its_value(check, message):
+    from cosim.controllers import _blocks
+    from cosim.errors import ConfigError
+
+    with pytest.raises(ConfigError) as raised:
+        check(_blocks)
+    assert str(raised.value) == message
+
+
+def test_q_coefficients_as_a_sequence_or_a_string():
+    from cosim.controllers._blocks import as_coefficients, as_switch
+
+    assert as_coefficients("q", (4.0, 6, "4")) == (4.0, 6.0, 4.0) and as_coefficients("q", " 1, 2 ") == (1.0, 2.0)
+    assert as_coefficients("q", None) is None and as_coefficients("q", " Binomial ") is None
+    assert as_coefficients("q", "") is None and as_coefficients("q", "none") is None
+    assert as_switch("x", None) == "auto" and as_switch("x", " AUTO ") == "auto" and as_switch("x", "no") is False
