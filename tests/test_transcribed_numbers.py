@@ -436,3 +436,44 @@ def test_q_coefficients_as_a_sequence_or_a_string():
     assert as_coefficients("q", None) is None and as_coefficients("q", " Binomial ") is None
     assert as_coefficients("q", "") is None and as_coefficients("q", "none") is None
     assert as_switch("x", None) == "auto" and as_switch("x", " AUTO ") == "auto" and as_switch("x", "no") is False
+
+
+def test_what_each_preset_records_of_its_parameters():
+    """parameters() (summary.json's controller) states every number the preset runs with, in closed form."""
+    nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table({"coulomb_friction_x_N": 40.0}))
+    kp_x = 20.0 ** 2 * NOMINAL.x.J / (NOMINAL.x.K * LEAD)  # omega_n^2 J / (K lead)
+    kp_y = 20.0 ** 2 * NOMINAL.y.J / (NOMINAL.y.K * LEAD)
+    p = make_controller("p", T, NOMINAL, {"kp_y": 99.0})
+    assert p.parameters() == {"preset": "p", "sample_time_s": T, "bandwidth_rad_s": 20.0,
+                              "kp_x": pytest.approx(kp_x, rel=1e-12), "kp_y": 99.0}
+    ccc = make_controller("ccc", T, NOMINAL, {"ccc_gain_ratio": 0.5, "gp_y": 7.0, "bandwidth_rad_s": 30.0})
+    assert ccc.parameters() == {"preset": "ccc", "sample_time_s": T, "bandwidth_rad_s": 30.0,
+                                "kp_x": pytest.approx(kp_x * 2.25, rel=1e-12), "kp_y": pytest.approx(kp_y * 2.25),
+                                "ccc_gain_ratio": 0.5, "gp_x": pytest.approx(0.5 * kp_x * 2.25, rel=1e-12),
+                                "gp_y": 7.0, "contour_estimate": "linear"}
+    dof = make_controller("2dof", T, nominal, {"tau_s": 0.01, "tau_motor_s": 0.005, "dob_delay_steps": 1,
+                                               "dob_delay_steps_x": 2, "ff_advance_steps": 0.5,
+                                               "ff_advance_steps_y": 1.5, "blend_time_s": 0.01, "q_order": 5,
+                                               "backlash_force_N": 3.0, "deflection_ff": False,
+                                               "feedforward": False, "static_friction_x_N": 50.0})
+    recorded = dof.parameters()
+    assert {k: recorded[k] for k in ("tau_s", "tau_motor_s", "dob_sensor", "dob_sensor_used", "q_order",
+                                     "q_rel_degree", "q_coefficients", "dob_delay_steps", "dob_delay_steps_x",
+                                     "dob_delay_steps_y", "ff_advance_steps", "ff_advance_steps_x",
+                                     "ff_advance_steps_y", "feedforward", "friction_ff", "compliance_ff",
+                                     "spring_ff", "backlash_force_N", "deflection_ff", "blend_time_s",
+                                     "mechanics_overridden", "contour_estimate")} == {
+        "tau_s": 0.01, "tau_motor_s": 0.005, "dob_sensor": "auto", "dob_sensor_used": None, "q_order": 5,
+        "q_rel_degree": 2, "q_coefficients": [5.0, 10.0, 10.0, 5.0, 1.0], "dob_delay_steps": 1,
+        "dob_delay_steps_x": 2, "dob_delay_steps_y": 1, "ff_advance_steps": 0.5, "ff_advance_steps_x": 0.5,
+        "ff_advance_steps_y": 1.5, "feedforward": False, "friction_ff": "auto", "compliance_ff": "auto",
+        "spring_ff": "auto", "backlash_force_N": 3.0, "deflection_ff": False, "blend_time_s": 0.01,
+        "mechanics_overridden": ["static_friction_x_N"], "contour_estimate": "circular"}
+    assert recorded["mechanics_used"] == {"coulomb_friction_x_N": 40.0, "static_friction_x_N": 50.0}
+    assert recorded["compensation"]["x"]["friction_ff"]["coulomb_friction_N"] == 40.0
+    # the observers' delays as built: the command input delayed by 2 (x) and 1 (y) samples
+    assert dof.dob_x.delay_steps == 2 and dof.dob_motor_y.delay_steps == 1
+    dof.update(0.0, Reference(vx=0.01, tx=1.0), Measurement(theta_x=0.0, theta_y=0.0))
+    assert dof.parameters()["dob_sensor_used"] == "motor"
+    # feedforward off: no model feedforward, whatever the reference's motion (no travel yet: no friction either)
+    assert dof.update(T, Reference(vx=0.3, ax=2.0, tx=1.0), Measurement(theta_x=0.0, theta_y=0.0))[2] == 0.0
