@@ -399,6 +399,18 @@ def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
             if len(self.parts) == 2:
                 os.kill(os.getpid(), signals.SIGINT)
 
+    # Python's own handler, as in a shell's foreground (a background job may have SIGINT ignored, which the master
+    # then leaves alone)
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        interrupted_runs(Interrupts, StopsInObserver)
+    finally:
+        signals.signal(signals.SIGINT, previous)
+
+
+def interrupted_runs(Interrupts, StopsInObserver):
+    import signal as signals
+
     keep = Keep()
     outcome = Master(Drift(), H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
                      start_time_s=T0, chunk_steps=4).run()
