@@ -53,7 +53,15 @@ def edit(xml: str) -> str:
     xml = _declare(xml, "y", "in_home", relative=True)
     for variable in ("u_x", "d_x", "theta_x", "y0", "x_true"):
         xml = _declare(xml, variable, None)
-    return xml
+    # a local variable with an exact start value: settable, though neither a parameter nor an input
+    xml = xml.replace('name="omega_y" valueReference="9" causality="output"',
+                      'name="omega_y" valueReference="9" causality="local" initial="exact"')
+    return _start_omega_y(xml)
+
+
+def _start_omega_y(xml: str) -> str:
+    head, sep, tail = xml.partition('name="omega_y"')
+    return head + sep + tail.replace('<Real unit="rad/s"/>', '<Real unit="rad/s" start="0.0"/>', 1)
 
 
 PLANT = """
@@ -210,8 +218,12 @@ def test_the_conversions_of_a_variable_from_its_unit_or_scale(archive):
     with pytest.raises(ConfigError, match="give unit or scale, not both"):
         raw_to_si(archive, var["theta_x"], "here", 1e-3, "mrad")
     for bad in ("1", True, math.nan):
-        with pytest.raises(ConfigError, match="scale must be a finite number"):
+        with pytest.raises(ConfigError, match="^here: scale must be a finite number"):
             raw_to_si(archive, var["u_x"], "here", bad, None)
+    with pytest.raises(ConfigError, match=r"^here: unit = \"inch\" contradicts"):
+        raw_to_si(archive, var["x"], "here", None, "inch")  # a connection end: no unit_override
+    with pytest.raises(ConfigError, match=r"^here: unit 'furlong'|^here: .*furlong"):
+        raw_to_si(archive, var["u_x"], "here", None, "furlong")
 
 
 def test_a_stated_unit_must_agree_with_the_declared_one_unless_overridden(archive):
@@ -252,6 +264,8 @@ def test_gain_sign_and_gain_unit():
     for sign in (2, 0, True, "-1"):
         with pytest.raises(ConfigError, match="sign must be 1 or -1"):
             read_gain({"sign": sign}, "here")
+    with pytest.raises(ConfigError, match="^here: .*furlong"):
+        read_gain({"gain_unit": "furlong"}, "here")
     with pytest.raises(ConfigError, match="gain_unit cannot have an offset"):
         read_gain({"gain_unit": "degC"}, "here")
     with pytest.raises(ConfigError, match="here: gain must be a finite number"):
@@ -270,8 +284,6 @@ def test_which_variables_can_carry_what(archive):
     with pytest.raises(VariableError, match=r"parameters are: x0, y0, J_x"):
         find_variable(archive, "", "here", "parameter")
     assert find_variable(archive, "x", "here", "output") is variables["x"]
-    with pytest.raises(VariableError, match="^here: "):
-        find_variable(archive, "nowhere", "here", "output")
     check_causality(variables["u_x"], archive, "here", "input")
     check_causality(variables["x_true"], archive, "here", "output")
     check_causality(variables["J_x"], archive, "here", "start")
@@ -284,6 +296,11 @@ def test_which_variables_can_carry_what(archive):
     with pytest.raises(VariableError, match="'x' of inch_table.fmu is a continuous output and cannot be set"):
         check_settable(variables["x"], archive, "here")
     check_settable(variables["u_x"], archive, "here")  # an input may be set before the run
+    check_settable(variables["omega_y"], archive, "here")  # a local with an exact start value, too
+    with pytest.raises(VariableError, match="^here: 'x' of inch_table.fmu is a continuous output and cannot be set"):
+        check_causality(variables["x"], archive, "here", "start")
+    with pytest.raises(VariableError, match=r"^here: inch_table.fmu has no output named 'nowhere'"):
+        find_variable(archive, "nowhere", "here", "output")
 
 
 @pytest.mark.parametrize("old, new, message", [
