@@ -45,11 +45,11 @@ def measurements(ref):
     """The table a few µm off the reference, with bursts that saturate the command both ways, and a motor encoder
     reading 3 µm plus a slow wave off the scale."""
     k = np.arange(N)
-    ex = 4e-6 * np.sin(0.07 * k) + np.where((k > 100) & (k < 110), 0.09, 0.0)
-    ey = -3e-6 * np.cos(0.05 * k) + np.where((k > 250) & (k < 262), -0.08, 0.0)
+    ex = 4e-6 * np.sin(0.07 * k) + np.where((k > 100) & (k < 110), 0.09, 0.0) - np.where((k > 300) & (k < 310), 0.09, 0)
+    ey = -3e-6 * np.cos(0.05 * k) + np.where((k > 250) & (k < 262), -0.08, 0.0) + np.where((k > 40) & (k < 50), 0.08, 0)
     x, y = ref["x"] - ex, ref["y"] - ey
     theta_x = (x - 3e-6 - 2e-6 * np.sin(0.01 * k)) / LEAD
-    theta_y = (y + 3e-6) / LEAD
+    theta_y = (y + 3e-6 + 1.5e-6 * np.cos(0.013 * k)) / LEAD
     return x, y, theta_x, theta_y
 
 
@@ -98,7 +98,8 @@ def test_p_is_the_clipped_proportional_law():
     out = run(c, ref, meas)
     np.testing.assert_array_equal(out["u_x"], clip(300.0 * (ref["x"] - x), 10.0))
     np.testing.assert_array_equal(out["u_y"], clip(180.0 * (ref["y"] - y), 10.0))
-    assert out["u_x"].max() == 10.0 and out["u_y"].min() == -10.0
+    for u in (out["u_x"], out["u_y"]):  # both limits on both axes
+        assert u.max() == 10.0 and u.min() == -10.0
 
 
 @pytest.mark.parametrize("estimate", ["linear", "circular"])
@@ -223,24 +224,29 @@ def test_2dof_feedforward_advanced_by_its_steps_per_axis():
 
 def test_2dof_spring_feedforward_is_lead_k_travel_over_kn():
     """A spring to ground of k N/m: lead k (r - r_0) / Kn on top of the model feedforward, r_0 the first reference."""
-    nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table({"ground_stiffness_x_N_m": 2e4}))
+    springs = {"ground_stiffness_x_N_m": 2e4, "ground_stiffness_y_N_m": 5e3, "coulomb_friction_x_N": 40.0,
+               "presliding_travel_x_m": 1e-5}
+    nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table(springs))
     ref = circle()
     meas = measurements(ref)
     out = run(make_controller("2dof", T, nominal, {"dob_sensor": "table"}), ref, meas)
-    a = NOMINAL.x
-    ff = (a.J * ref["ax"] + a.B * ref["vx"]) / (a.K * a.lead_m_per_rad)
-    spring = a.lead_m_per_rad * 2e4 / a.K * (ref["x"] - ref["x"][0])
-    np.testing.assert_allclose(out["u_ff_x"], ff + spring, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(out["u_ff_y"], (NOMINAL.y.J * ref["ay"] + NOMINAL.y.B * ref["vy"])
-                               / (NOMINAL.y.K * NOMINAL.y.lead_m_per_rad), rtol=1e-9, atol=1e-12)
     off = run(make_controller("2dof", T, nominal, {"dob_sensor": "table", "spring_ff": False}), ref, meas)
-    np.testing.assert_allclose(off["u_ff_x"], ff, rtol=1e-9, atol=1e-12)
+    for axis, k, friction in (("x", 2e4, (40.0, 40.0, 1e-3, 1e-5, 0.0)), ("y", 5e3, None)):
+        a = getattr(NOMINAL, axis)
+        ff = (a.J * ref[f"a{axis}"] + a.B * ref[f"v{axis}"]) / (a.K * a.lead_m_per_rad)
+        fric = (a.lead_m_per_rad / a.K * friction_by_hand(ref[axis], ref[f"v{axis}"], *friction) if friction
+                else 0.0)
+        spring = a.lead_m_per_rad * k / a.K * (ref[axis] - ref[axis][0])
+        np.testing.assert_allclose(out[f"u_ff_{axis}"], ff + fric + spring, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(off[f"u_ff_{axis}"], ff + fric, rtol=1e-9, atol=1e-12)
     c = make_controller("2dof", T, nominal)
-    assert c.parameters()["spring_ff_V_per_m"] == pytest.approx({"x": a.lead_m_per_rad * 2e4 / a.K, "y": 0.0})
+    assert c.parameters()["spring_ff_V_per_m"] == pytest.approx({"x": NOMINAL.x.lead_m_per_rad * 2e4 / NOMINAL.x.K,
+                                                                 "y": NOMINAL.y.lead_m_per_rad * 5e3 / NOMINAL.y.K})
     from cosim.errors import ConfigError
 
     with pytest.raises(ConfigError, match="spring_ff=true needs the y axis's ground stiffness"):
-        make_controller("2dof", T, nominal, {"spring_ff": True})
+        make_controller("2dof", T, dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table(
+            {"ground_stiffness_x_N_m": 2e4})), {"spring_ff": True})
 
 
 def test_the_circular_estimate_at_the_centre_of_curvature_falls_back_to_eq_12():
@@ -297,20 +303,27 @@ def test_the_2dof_loop_for_analysis_has_the_blend_only_on_the_motor_encoder():
     assert table.axis_loop("x").blend_alpha == 0.0 and table.axis_loop("x").observer_sensor == "table"
 
 
-def test_2dof_compliance_shifts_the_observer_by_the_deflection_and_moves_the_motor_through_it():
+@pytest.mark.parametrize("y_compliance, deflection_ff", [(True, True), (False, True), (True, False)])
+def test_2dof_compliance_shifts_the_observer_by_the_deflection_and_moves_the_motor_through_it(y_compliance,
+                                                                                               deflection_ff):
     """Screw stiffness, backlash (turn-over force 3 N) and friction: delta = F/k + (b/2) F / sqrt(F^2 + Fb^2) with
     F = m a + F_fric; the observer sees lead theta - delta; the motor's extra command is Pn^-1 of delta by central
     differences, the next delta from the reference extrapolated one sample (a second friction model ahead)."""
     table = {"coulomb_friction_x_N": 40.0, "static_friction_x_N": 60.0, "stribeck_velocity_x_m_s": 1e-3,
              "presliding_travel_x_m": 1e-5, "moving_mass_x_kg": 20.0, "screw_stiffness_x_N_m": 7e6,
-             "backlash_x_m": 2e-6, "moving_mass_y_kg": 8.0, "screw_stiffness_y_N_m": 3e6}
+             "backlash_x_m": 2e-6, "coulomb_friction_y_N": 25.0, "presliding_travel_y_m": 2e-5}
+    if y_compliance:
+        table.update(moving_mass_y_kg=8.0, screw_stiffness_y_N_m=3e6)
     nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table(table))
     ref = circle()
     x, y, theta_x, theta_y = meas = measurements(ref)
-    c = make_controller("2dof", T, nominal, {"blend_time_s": 0.0, "backlash_force_N": 3.0})
+    c = make_controller("2dof", T, nominal, {"blend_time_s": 0.0, "backlash_force_N": 3.0,
+                                             "deflection_ff": deflection_ff})
     out = run(c, ref, meas)
+    y_terms = (8.0, 3e6, 0.0) if y_compliance else (0.0, math.inf, 0.0)  # no compliance: no deflection
     for axis, pos, theta, mass, k, b, friction in (
-            ("x", x, theta_x, 20.0, 7e6, 2e-6, (40.0, 60.0, 1e-3, 1e-5, 0.0)), ("y", y, theta_y, 8.0, 3e6, 0.0, None)):
+            ("x", x, theta_x, 20.0, 7e6, 2e-6, (40.0, 60.0, 1e-3, 1e-5, 0.0)),
+            ("y", y, theta_y, *y_terms, (25.0, 25.0, 1e-3, 2e-5, 0.0))):
         a = getattr(NOMINAL, axis)
         s, v, acc = ref[axis], ref[f"v{axis}"], ref[f"a{axis}"]
         fric = friction_by_hand(s, v, *friction) if friction else np.zeros(N)
@@ -328,6 +341,8 @@ def test_2dof_compliance_shifts_the_observer_by_the_deflection_and_moves_the_mot
         previous = np.concatenate([[now[0]], now[:-1]])
         gain_acc, gain_vel = a.J / (a.K * a.lead_m_per_rad), a.B / (a.K * a.lead_m_per_rad)
         u_delta = gain_acc * (following - 2.0 * now + previous) / T ** 2 + gain_vel * (following - previous) / (2 * T)
+        if not deflection_ff:  # the deflection still shifts the observer's input, the motor is not moved through it
+            u_delta = 0.0 * u_delta
         ff = gain_acc * acc + gain_vel * v
         u_known = a.lead_m_per_rad / a.K * fric + u_delta
         np.testing.assert_allclose(out[f"u_ff_{axis}"], ff + u_known, rtol=1e-8, atol=1e-10)
