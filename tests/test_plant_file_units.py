@@ -345,3 +345,67 @@ def test_connections_must_be_tables(plant_file, tmp_path):
         path.write_text(tail + head)  # a top-level key, before any table
         with pytest.raises(ConfigError, match=message):
             load_plant_file(path)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('[[connections]]', '[model_parameters]\nJ_z = "J_x"\n\n[[connections]]',
+     r":\d+: \[model_parameters\] J_z: not a rotary model parameter\."),
+    ('u_y = { fmu = "b",', 'u_y = { fmu = "aa",', r":\d+: \[signals\] u_y: no \[fmu\.aa\] table\. Did you mean 'a'\? "),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "xx" }',
+     r":\d+: \[signals\] x: inch_table\.fmu has no output named 'xx'\."),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "u_x" }',
+     r":\d+: \[signals\] x: 'u_x' of inch_table\.fmu is a Real input; a measured signal must be a Real output"),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "x", colour = 1 }',
+     r":\d+: \[signals\.x\] colour: unknown key\."),
+    ('u_y = { fmu = "b", variable = "u_y", gain = 2.0 }', 'u_y = { fmu = "b", variable = "u_y", sign = 2 }',
+     r":\d+: \[signals\] u_y: sign must be 1 or -1, got 2"),
+    ('x = { fmu = "a", variable = "x" }', 'x = { fmu = "a", variable = "theta_x", unit = "crad" }',
+     r":\d+: \[signals\] x: unit mismatch: x \[m\] from 'theta_x' \[crad\]: "),
+    ('gain_unit = "rad/m" }', 'gain_unit = "m/rad" }',
+     r":\d+: \[signals\] theta_y: unit mismatch: theta_y \[rad\] from 'x_true' \[inch\] times gain_unit m/rad: "),
+    ('u_y = { fmu = "b", variable = "u_y", gain = 2.0 }', 'u_y = { fmu = "b", variable = "d_y" }',
+     r":\d+: \[signals\] u_y: unit mismatch: u_y \[V\] into 'd_y' \[N\.m\]: "),
+    ('gain = 5.0', 'gain = 5.0\ncolour = 1', r":\d+: \[connections #1\] colour: unknown key\."),
+    ('from = "a.x"', 'from = "a.nowhere"', r":\d+: \[connections #1\] from: inch_table\.fmu has no output named"),
+    ('from = "a.x"', 'from = "a.u_x"',
+     r":\d+: \[connections #1\] from: 'u_x' of inch_table\.fmu is a Real input; a measured signal must be a Real"),
+    ('gain = 5.0', 'gain = 5.0\nsign = 3', r":\d+: \[connections\] 0: sign must be 1 or -1, got 3"),
+    ('to = "b.d_x"', 'to = "a.d_x"', r":\d+: \[connections\] 0: connects a to itself"),
+    ('gain_unit = "N.m/m"\n', '',
+     r":\d+: \[connections\] 0: unit mismatch: 'x' \[in_home\] into 'd_x' \[N\.cm\]: "),
+    ('to_unit = "N.cm"', 'to_unit = "N.m"',
+     r":\d+: \[connections\] 0: b\.d_x is also fed by d_x \(.*\), which gives it another unit"),
+])
+def test_a_plant_files_mistake_is_named_where_it_is(plant_file, tmp_path, old, new, message):
+    import re as regex
+
+    text = plant_file.read_text()
+    assert old in text, old
+    path = tmp_path / "variant.toml"
+    path.write_text(text.replace(old, new, 1))
+    from cosim.errors import VariableError
+
+    with pytest.raises((ConfigError, VariableError)) as raised:
+        load_plant_file(path)
+    assert regex.search(message, str(raised.value)), str(raised.value)
+
+
+def test_an_input_with_an_offset_unit_and_three_terms_counts_the_offset_once():
+    from cosim.plants.plantfile.routes import Feeds
+    from cosim.plants.units import Affine
+
+    to_si_map = Affine(0.5, 273.15)
+    feeds = Feeds()
+    gains = (2.0, 3.0, -1.5)
+    terms = [feeds.feed("a", "T", label, "here", to_si_map, Affine(g).then(to_si_map.inverse()))
+             for label, g in zip(("u_x", "d_x", "b.y"), gains)]
+    values = (1.5, -4.0, 0.25)
+    assert sum(t(v) for t, v in zip(terms, values)) == pytest.approx(
+        (sum(g * v for g, v in zip(gains, values)) - 273.15) / 0.5, rel=1e-14)
+    assert feeds.sums() == {"a.T": ["u_x", "d_x", "b.y"]}
+
+
+def test_the_routes_carry_their_signal_names(plant_file):
+    with load_plant_file(plant_file) as plant:
+        for group in (plant.inputs, plant.outputs, plant.starts):
+            assert all(route.signal == name for name, route in group.items())
