@@ -32,10 +32,10 @@ NOMINAL = NominalPlant.canonical()
 LEAD = NOMINAL.x.lead_m_per_rad
 
 
-def circle(direction=1.0):
-    """Reference samples of a circle about the origin, CCW (+1) or CW (-1)."""
+def circle(direction=1.0, start_rad=0.0):
+    """Reference samples of a circle about the origin, CCW (+1) or CW (-1), from the angle ``start_rad``."""
     t = np.arange(N) * T
-    phase = direction * W * t
+    phase = start_rad + direction * W * t
     c, s = np.cos(phase), np.sin(phase)
     return dict(t=t, x=RADIUS * c, y=RADIUS * s, vx=-direction * RADIUS * W * s, vy=direction * RADIUS * W * c,
                 ax=-RADIUS * W * W * c, ay=-RADIUS * W * W * s, tx=-direction * s, ty=direction * c)
@@ -225,13 +225,13 @@ def test_2dof_feedforward_advanced_by_its_steps_per_axis():
 def test_2dof_spring_feedforward_is_lead_k_travel_over_kn():
     """A spring to ground of k N/m: lead k (r - r_0) / Kn on top of the model feedforward, r_0 the first reference."""
     springs = {"ground_stiffness_x_N_m": 2e4, "ground_stiffness_y_N_m": 5e3, "coulomb_friction_x_N": 40.0,
-               "presliding_travel_x_m": 1e-5}
+               "presliding_travel_x_m": 1e-5, "coulomb_friction_y_N": 25.0, "presliding_travel_y_m": 2e-5}
     nominal = dataclasses.replace(NOMINAL, mechanics=PlantMechanics.from_table(springs))
-    ref = circle()
+    ref = circle(start_rad=0.7)  # both axes start off zero
     meas = measurements(ref)
     out = run(make_controller("2dof", T, nominal, {"dob_sensor": "table"}), ref, meas)
     off = run(make_controller("2dof", T, nominal, {"dob_sensor": "table", "spring_ff": False}), ref, meas)
-    for axis, k, friction in (("x", 2e4, (40.0, 40.0, 1e-3, 1e-5, 0.0)), ("y", 5e3, None)):
+    for axis, k, friction in (("x", 2e4, (40.0, 40.0, 1e-3, 1e-5, 0.0)), ("y", 5e3, (25.0, 25.0, 1e-3, 2e-5, 0.0))):
         a = getattr(NOMINAL, axis)
         ff = (a.J * ref[f"a{axis}"] + a.B * ref[f"v{axis}"]) / (a.K * a.lead_m_per_rad)
         fric = (a.lead_m_per_rad / a.K * friction_by_hand(ref[axis], ref[f"v{axis}"], *friction) if friction
