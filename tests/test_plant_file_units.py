@@ -339,8 +339,8 @@ def test_what_a_plant_file_may_not_say(plant_file, tmp_path, old, new, message):
 def test_connections_must_be_tables(plant_file, tmp_path):
     text = plant_file.read_text()
     head = text[:text.index("[[connections]]")]
-    for tail, message in (("connections = 3\n", "write each connection as a \\[\\[connections\\]\\] table"),
-                          ("connections = [3]\n", "must be a table with from = ")):
+    for tail, message in (("connections = 3\n", r":1: connections: write each connection as a \[\[connections\]\] table"),
+                          ("connections = [3]\n", r"\[connections\] 0: must be a table with from = ")):
         path = tmp_path / "bad.toml"
         path.write_text(tail + head)  # a top-level key, before any table
         with pytest.raises(ConfigError, match=message):
