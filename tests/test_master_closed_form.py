@@ -422,3 +422,72 @@ def interrupted_runs(Interrupts, StopsInObserver):
                      start_time_s=T0, chunk_steps=4).run()
     assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.264 s") and len(later.col("time")) == 8
     assert signals.getsignal(signals.SIGINT) is signals.default_int_handler
+
+
+def test_outputs_in_any_order_and_a_single_motor_angle():
+    """The measured position read by name wherever the plant lists it; one motor angle alone is no motor encoder."""
+    class Shuffled(Drift):
+        output_names = ("theta_x", "y", "x", "theta_y")
+
+        def read_outputs(self, row):
+            x, y = self.position
+            self.block[row, self.oc:self.oc + 4] = (x / LEAD_M_PER_RAD, y, x, y / LEAD_M_PER_RAD)
+
+    class OneAngle(Drift):
+        output_names = ("y", "theta_x", "x", "other")
+
+        def read_outputs(self, row):
+            x, y = self.position
+            self.block[row, self.oc:self.oc + 4] = (y, x / LEAD_M_PER_RAD, x, 123.0)
+
+    expected = by_hand()
+    for plant, sees_angles in ((Shuffled(), True), (OneAngle(), False)):
+        master, _, keep, outcome = closed_loop(plant)
+        assert outcome.error is None
+        for name in ("x", "y", "u_x", "u_y", "tracking_error", "contour_error"):
+            np.testing.assert_allclose(keep.col(name), expected[name], rtol=1e-12, atol=1e-15, err_msg=name)
+        theta = keep.col("s_theta")
+        if sees_angles:
+            np.testing.assert_allclose(theta, expected["s_theta"], rtol=1e-12)
+        else:
+            assert np.isnan(theta).all()
+
+
+def test_changes_are_applied_in_time_order_and_must_fall_on_a_step():
+    plant = Drift()
+    late, early = ParameterChanges([ValueChange(T0 + 9 * H, "gain", 2.0)]), ParameterChanges(
+        [ValueChange(T0 + 4 * H, "gain", 0.5), ValueChange(T0 + 9 * H, "other", 1.0)])
+    Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [late, early], start_time_s=T0).run()
+    assert plant.changes == [(4, "gain", 0.5), (9, "gain", 2.0), (9, "other", 1.0)]
+    off_grid = ParameterChanges([ValueChange(T0 + 4.5 * H, "gain", 0.5)])
+    with pytest.raises(ConfigError, match=r"^the time of the change of gain 0\.009\d* s is not a whole number of 0\.002 s steps"):
+        Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [off_grid], start_time_s=T0).run()
+
+
+def test_a_failure_in_the_first_row_of_a_chunk_names_that_step_and_its_time():
+    master, plant, keep, outcome = closed_loop(Drift(fail_at_step=8), chunk_steps=4)  # rows 8-11 are a chunk
+    assert str(outcome.error) == "the plant gave up at t = 0.266 s (step 8 of 23). Nothing to do"
+    assert outcome.error.last_time_s == pytest.approx(0.266)
+    already = Drift(fail_at_step=3)
+    already.do_step = lambda t, h: (_ for _ in ()).throw(SimulationError("gave up (step 99 of mine)", t))
+    outcome = Master(already, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run()
+    assert str(outcome.error) == "gave up (step 99 of mine)"  # a message that names its step is left alone
+
+
+def test_failures_carry_the_time_they_happened_at():
+    class Fails(Echo):
+        def update(self, t_s, ref, meas):
+            if t_s > T0 + 5 * H:
+                raise ValueError("bad gain")
+            return super().update(t_s, ref, meas)
+
+    outcome = Master(Drift(), H, STOP, Fails(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run()
+    assert str(outcome.error) == ("the controller failed at t = 0.262 s: ValueError: bad gain; the results up to it "
+                                  "are kept")
+    assert outcome.error.last_time_s == pytest.approx(T0 + 6 * H)
+
+
+def test_the_controller_period_accepts_rounding_but_not_more():
+    assert controller_period_steps(3e-3 * (1 + 5e-10), 1e-3) == 3
+    with pytest.raises(ConfigError, match="whole multiple"):
+        controller_period_steps(3e-3 * (1 + 2e-9), 1e-3)
