@@ -258,6 +258,7 @@ def test_a_controller_failure_names_its_time(failure, message):
     outcome = Master(Drift(), H, STOP, Fails(PERIOD * H, NominalPlant.canonical()), Arc(), [Load()], [keep],
                      start_time_s=T0, chunk_steps=4).run()
     assert isinstance(outcome.error, ControllerError) and message in str(outcome.error)
+    assert outcome.error.last_time_s == pytest.approx(0.262)
     assert len(keep.col("time")) == 7 and outcome.steps == 6
 
 
@@ -415,6 +416,7 @@ def interrupted_runs(Interrupts, StopsInObserver):
     outcome = Master(Drift(), H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
                      start_time_s=T0, chunk_steps=4).run()
     assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.272 s")
+    assert outcome.error.last_time_s == pytest.approx(0.272)
     # the row the controller was interrupted in is kept (its outputs were read), not stepped
     assert outcome.error.exit_code == 130 and len(keep.col("time")) == 12 and outcome.steps == 11
     later = StopsInObserver()  # outside the stepping: the chunk in hand is recorded, then the run stops
