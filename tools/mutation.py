@@ -36,8 +36,8 @@ EQUIVALENT = REPO / "tools" / "mutation_equivalent.txt"
 TARGETS: dict[str, list[str]] = {
     "plants/units.py": ["tests/test_units_closed_form.py", "tests/test_plant_units.py", "tests/test_plant_file.py"],
     "plants/mapped.py": ["tests/test_plant_file.py", "tests/test_plant_runs.py", "tests/test_plant_inputs_honest.py"],
-    "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_identify_gates.py",
-                                     "tests/test_identify.py"],
+    "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_estimators_closed_form.py",
+                                     "tests/test_estimators_fits.py", "tests/test_identify_axis_synthetic.py"],
     "metrics/circular.py": ["tests/test_circular_hand_traces.py", "tests/test_circular_metrics.py"],
     "metrics/statistics.py": ["tests/test_statistics_streaming.py", "tests/test_metrics_errors.py",
                               "tests/test_summary_tool_point.py"],
@@ -302,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     for module in modules:
         if module not in TARGETS and not args.tests:
             parser.error(f"{module} is not a core module ({', '.join(TARGETS)}); give --tests for another one")
-        tests = [t for t in (args.tests or TARGETS[module]) if (REPO / t).is_file()]
+        tests = [t for t in (args.tests or TARGETS[module]) if (REPO / t.split("::")[0]).is_file()]  # files or node ids
         if not tests:
             parser.error(f"none of the tests of {module} exists")
         print(f"{module}: mutating against {', '.join(tests)}", flush=True)
