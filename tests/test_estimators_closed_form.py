@@ -291,8 +291,9 @@ def test_the_response_of_periods_built_by_hand_is_the_mean_output_over_the_mean_
 
 
 def test_the_scatter_of_the_periods_is_the_lines_uncertainty():
-    """Gains G(1+d), G(1-d), G with equal commands: the mean is G, the periods' relative deviations d, d, 0,
-    whose standard deviation (ddof 1) d / sqrt(3), over sqrt(3) periods: d / 3 at every line."""
+    """Gains G(1+d), G(1-d), G with equal commands: the mean is G, the magnitudes of the periods' relative
+    deviations d, d, 0, whose standard deviation (ddof 1) is d / sqrt(3), over sqrt(3) periods: d / 3 at every line.
+    (The spread of the magnitudes, not their RMS: see docs/contributing.md on what this leaves out.)"""
     ms = Multisine.design(0.1, (10.0, 200.0), 0.5)
     G, d = 1e-3 * np.exp(1j * 2.0), 0.06
     frf = est.frequency_response(periods_record(ms, [G * (1 + d), G * (1 - d), G], [1.0] * 3), 1.0)

@@ -288,3 +288,28 @@ def test_an_axis_that_cannot_be_fitted_has_every_number_unknown():
     table, motor = d.model(LINES_HZ[:3])
     assert table.shape == (3,) and np.isnan(table).all() and motor is None
     assert d.resonance_frequency is None and d.screw_stiffness is None
+
+
+def test_the_points_are_weighted_by_their_own_uncertainty_with_a_floor():
+    """Points of different uncertainty: the fit is the weighted least squares of the three terms (computed here
+    with numpy), a point stated exact weighted as one of 0.1 % of the largest force."""
+    rng = np.random.default_rng(4)
+    sigma = np.where(np.abs(V) < 3e-3, 1.0, 0.05)
+    sigma[-1] = 0.0
+    force = 0.7 + np.sign(V) * 12.0 + 150.0 * V + np.maximum(sigma, 0.01) * rng.standard_normal(len(V))
+    fit = est.fit_friction(FrictionPoints(V.copy(), force, sigma))
+    weight = 1.0 / np.maximum(sigma, 1e-3 * np.max(np.abs(force)))
+    a = np.column_stack([np.ones_like(V), np.sign(V), V])
+    q = np.linalg.lstsq(a * weight[:, None], force * weight, rcond=None)[0]
+    np.testing.assert_allclose([fit.offset.value, fit.coulomb.value, fit.viscous.value], q, rtol=1e-6)
+    residual = (a @ q - force) * weight
+    cov = np.linalg.inv((a * weight[:, None]).T @ (a * weight[:, None])) * (residual @ residual) / (len(V) - 3)
+    np.testing.assert_allclose([fit.offset.std, fit.coulomb.std, fit.viscous.std], np.sqrt(np.diag(cov)), rtol=1e-4)
+
+
+def test_a_stribeck_velocity_below_the_slowest_jog_but_within_a_third_of_it_is_resolved():
+    """The Stribeck velocity may lie down to 0.3 times the slowest jog (its rise still shows there)."""
+    fit = est.fit_friction(friction_points(5, Fs=40.0, vs=3e-4, sigma=0.02))
+    assert fit.static is not None, "not resolved"
+    assert abs(fit.stribeck_velocity.value - 3e-4) < 3 * fit.stribeck_velocity.std
+    assert abs(fit.static.value - 40.0) < 3 * fit.static.std

@@ -72,3 +72,15 @@ def test_the_inertia_and_the_spring_are_taken_off_the_force():
 def test_a_window_of_fewer_than_ten_samples_is_no_jog_point():
     short = record([np.full(9, 0.1)], [0.01], samples=9)
     assert len(friction_points(short, KF).force_N) == 0
+
+
+def test_the_velocity_of_an_accelerating_window_is_the_one_at_its_centre():
+    points = friction_points(record([np.full(3000, 0.1)], [0.01], accel=0.5, x_start=0.2, samples=3000), KF)
+    assert points.velocity_m_s[0] == pytest.approx(0.01, rel=1e-9)
+
+
+def test_only_jog_windows_are_read():
+    jog = record([np.full(100, 0.1), np.full(100, 0.3)], [0.01, 0.02], samples=100)
+    jog.profile.windows[0] = Window("reversal", jog.profile.windows[0].start_s, jog.profile.windows[0].end_s, 0.01)
+    points = friction_points(jog, KF)
+    np.testing.assert_allclose(points.force_N, [KF * 0.3])
