@@ -424,30 +424,35 @@ def test_no_backlash_without_a_motor_encoder_a_stiffness_or_both_directions():
 
 # -- pre-sliding ------------------------------------------------------------------------------------------------
 def presliding_record(s0s, speeds, F_c=10.0, F_start=-8.0, viscous=50.0, mass=4.0, force_per_volt=100.0,
-                      samples=400, lead=1e-3, motor=True, wobble=0.0):
-    """Reversal windows at speed ``v`` (after 20 samples at rest), the travel ``|v| t + B sin(w t)`` with
-    ``B w = wobble |v|`` at 10 Hz, the friction rising from ``F_start`` to ``F_c`` over the travel with length ``s0``
-    (the bristle law); the command carries that force, the viscous part at the window's speed and the mass times
-    the acceleration."""
-    u, x, windows = [], [], []
+                      samples=400, lead=1e-3, motor=True, wobble=0.0, motor_only=False, x0=0.01):
+    """Reversal windows at speed ``v`` (after 20 samples at rest at ``x0``), the travel ``|v| t + B sin(w t)`` with
+    ``B w = wobble |v|`` at 10 Hz (``motor_only``: the motor wobbles, the table travels ``|v| t``), the friction
+    rising from ``F_start`` to ``F_c`` over the table's travel with length ``s0`` (the bristle law); the command
+    carries that force, the viscous part at the window's speed and the mass times the motor's acceleration.
+    ``samples`` may be one per window."""
+    u, x, theta, windows = [], [], [], []
     pad = 20
-    for i, (s0, v) in enumerate(zip(s0s, speeds)):
-        t = np.arange(samples) * STEP_S
+    counts = samples if isinstance(samples, (list, tuple)) else [samples] * len(s0s)
+    base = 0
+    for s0, v, count in zip(s0s, speeds, counts):
+        t = np.arange(count) * STEP_S
         sign = math.copysign(1.0, v)
         w = 2 * math.pi * 10.0
-        travel = abs(v) * t + wobble * abs(v) / w * np.sin(w * t)
+        wobble_m = wobble * abs(v) / w * np.sin(w * t)
         accel = -wobble * abs(v) * w * np.sin(w * t)
+        travel = abs(v) * t + (0.0 if motor_only else wobble_m)
         force = F_c - (F_c - F_start) * np.exp(-travel / s0)
-        base = i * (samples + pad)
         u.append(np.zeros(pad))
-        x.append(np.full(pad, 0.0))
+        x.append(np.full(pad, x0))
+        theta.append(np.full(pad, x0 / lead))
         u.append(sign * (force + viscous * abs(v) + mass * accel) / force_per_volt)
-        x.append(sign * travel)
-        windows.append(Window("reversal", (base + pad) * STEP_S, (base + pad + samples) * STEP_S, v))
-    x = np.concatenate(x)
-    columns = {"u": np.concatenate(u), "position": x}
+        x.append(x0 + sign * travel)
+        theta.append((x0 + sign * (abs(v) * t + wobble_m)) / lead)
+        windows.append(Window("reversal", (base + pad) * STEP_S, (base + pad + count) * STEP_S, v))
+        base += pad + count
+    columns = {"u": np.concatenate(u), "position": np.concatenate(x)}
     if motor:
-        columns["motor_angle"] = x / lead
+        columns["motor_angle"] = np.concatenate(theta)
     friction = est.FrictionFit(coulomb=Estimate(F_c, 0.1, "N"), viscous=Estimate(viscous, 1.0, "N s/m"),
                                offset=Estimate(0.0, 0.1, "N"), static=None, stribeck_velocity=None,
                                points=est.FrictionPoints(np.zeros(0), np.zeros(0), np.zeros(0)), rms_residual_N=0.0)
@@ -501,3 +506,70 @@ def test_fast_reversals_or_none_give_no_presliding_travel():
     assert est.fit_presliding(short, friction, 100.0, J, 1e-3)[0] is None
     long_s0, friction, J = presliding_record([5e-3], [0.001])  # no build-up within the window
     assert est.fit_presliding(long_s0, friction, 100.0, J, 1e-3)[0] is None
+
+
+def test_the_motor_encoder_gives_the_acceleration_and_the_table_the_travel():
+    """The motor wobbles, the table does not (a compliant screw): the inertia is the motor's acceleration times
+    the mass, the bristle law runs over the table's travel."""
+    s0, lead = 30e-6, 1e-3
+    record, friction, J = presliding_record([s0], [0.002], mass=400.0, lead=lead, wobble=0.5, motor_only=True)
+    assert est.fit_presliding(record, friction, 100.0, J, lead)[0].value == pytest.approx(s0, rel=0.02)
+
+
+def test_reversals_at_up_to_4_01_times_the_slowest_are_read_in_any_order():
+    slowest = 0.002
+    record, friction, J = presliding_record([30e-6] * 4, [slowest, 4.02 * slowest, -4.01 * slowest, -slowest])
+    value, curves = est.fit_presliding(record, friction, 100.0, J, 1e-3)
+    assert len(curves) == 3 and value.value == pytest.approx(30e-6, rel=0.02)
+
+
+def test_a_reversal_needs_twenty_samples_after_the_edges_and_a_build_up_within_half_its_travel():
+    """A window of 30 samples keeps 30 + 2 - 12 = 20 (enough), one of 29 keeps 19 (not); a window whose fit
+    finds no build-up is skipped, and the windows after it are still read."""
+    record, friction, J = presliding_record([5e-6], [0.002], samples=30)
+    assert est.fit_presliding(record, friction, 100.0, J, 1e-3)[0].value == pytest.approx(5e-6, rel=0.05)
+    record, friction, J = presliding_record([5e-6], [0.002], samples=29)
+    assert est.fit_presliding(record, friction, 100.0, J, 1e-3)[0] is None
+    record, friction, J = presliding_record([5e-6, 5e-3, 30e-6], [0.002, 0.002, 0.002], samples=[29, 400, 400])
+    value, curves = est.fit_presliding(record, friction, 100.0, J, 1e-3)
+    assert len(curves) == 1 and value.value == pytest.approx(30e-6, rel=0.02)
+
+
+def test_a_small_friction_builds_up_from_below_zero_to_above_zero():
+    record, friction, J = presliding_record([30e-6], [-0.002], F_c=0.5, F_start=-0.4)
+    assert est.fit_presliding(record, friction, 100.0, J, 1e-3)[0].value == pytest.approx(30e-6, rel=0.02)
+
+
+def test_two_reversals_give_the_standard_error_of_their_two_values():
+    record, friction, J = presliding_record([20e-6, 30e-6], [0.002, -0.002])
+    value, _ = est.fit_presliding(record, friction, 100.0, J, 1e-3)
+    assert value.value == pytest.approx(25e-6, rel=0.02)  # the median of two is their mean
+    assert value.std == pytest.approx(10e-6 / 2, rel=0.05)  # |a - b| / sqrt(2) / sqrt(2)
+
+
+def test_the_backlash_reads_the_jog_windows_of_ten_samples_or_more_that_the_friction_points_read():
+    """A rest window first and a jog window of 9 samples among those of 10: neither is a friction point nor read by
+    the backlash (which pairs its windows with the friction points in order)."""
+    b, k = 3e-6, 2e6
+    speeds = [0.001, -0.001, 0.002, -0.002, 0.004, -0.004]
+    forces = [12.0, -11.0, 12.5, -11.5, 13.0, -12.5]
+    record, friction = backlash_record(b, k, 1e-6, forces, speeds, samples=10)
+    x, theta = record.data["x"], record.data["theta_x"]
+    rest = Window("rest", 0.0, 0.02, 0.0)
+    n = len(x)
+    short = Window("jog", (n + 20) * STEP_S, (n + 29) * STEP_S, 0.003)
+    record.data["x"] = np.concatenate([np.full(20, 0.01), x, np.zeros(9)])
+    record.data["theta_x"] = np.concatenate([np.full(20, 0.01 / 1e-3), theta, np.full(9, 5.0)])
+    record.data["u_x"] = np.zeros(n + 29)
+    record.data["time"] = np.arange(n + 29) * STEP_S
+    shifted = [Window(w.kind, w.start_s + 0.02, w.end_s + 0.02, w.speed_m_s) for w in record.profile.windows]
+    record.profile.windows = [rest, *shifted[:3], short, *shifted[3:]]
+    value, _ = est.fit_backlash(record, friction, Estimate(k, 0.0, "N/m"), 1e-3)
+    assert value is not None and value.value == pytest.approx(b, rel=1e-6)
+
+
+def test_a_soft_screw_still_gives_a_backlash():
+    """Any positive stiffness is taken off, 0.5 N/m too."""
+    record, friction = backlash_record(3e-6, 0.5, 1e-6, FORCES, SPEEDS)
+    value, _ = est.fit_backlash(record, friction, Estimate(0.5, 0.0, "N/m"), 1e-3)
+    assert value.value == pytest.approx(3e-6, rel=1e-4)

@@ -284,6 +284,7 @@ def test_an_axis_that_cannot_be_fitted_has_every_number_unknown():
     assert math.isnan(d.J.value) and math.isnan(d.J.std) and d.J.unit == "kg"
     assert math.isnan(d.B_dynamic.value) and d.B_dynamic.unit == "N s/m"
     assert d.structure == "none" and d.structure_reason == "why" and math.isnan(d.rms_log_residual)
+    assert math.isnan(d.B_dynamic.std)
     assert d.fitted_band_Hz == (LINES_HZ[0], LINES_HZ[-1])
     table, motor = d.model(LINES_HZ[:3])
     assert table.shape == (3,) and np.isnan(table).all() and motor is None
