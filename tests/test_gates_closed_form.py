@@ -252,3 +252,17 @@ def test_a_linear_axis_names_its_mass_and_damping_and_a_drift_is_reported_in_um_
         warnings[1].endswith("the prior is kept.")
     assert warnings[-1] == ("axis y: the position drifted at rest (15 +- 0.2 um/s); the noise at rest is the scatter "
                             "about that drift.")
+
+
+def test_the_drift_is_written_in_um_per_s_to_three_and_two_digits():
+    """Values at a rounding edge: 12.3499995 um/s is 12.3, 0.2449999 um/s is 0.24 (a factor off by a millionth
+    would round them up)."""
+    result = axis(drift=E(12.3499995e-6, 0.2449999e-6, "m/s"))
+    warning = gates.axis_warnings("x", result, gates.axis_verdicts(result))[-1]
+    assert "(12.3 +- 0.24 um/s)" in warning
+
+
+def test_an_infinite_backlash_misfit_is_no_detection_floor():
+    """A misfit that is not finite (no fit) is taken as 0, not as an infinite detection limit."""
+    verdict = gates.axis_verdicts(axis(backlash=E(2e-6, 1e-8, "m"), backlash_misfit_m=math.inf))["backlash"]
+    assert verdict.measured
