@@ -4,7 +4,9 @@ measured lines against the loop's own polynomials, and the margin criteria at th
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -187,3 +189,82 @@ def test_an_axis_that_misses_names_where():
     assert model_side and [s.replace("model: ", "measured: ") for s in model_side] == \
         [s for s in result["shortfalls"] if s.startswith("measured: ")]
     assert margins.shortfalls(result["model"]) == [s[len("model: "):] for s in model_side]
+
+
+def test_the_table_weight_defaults_to_one_and_divides_by_its_denominator():
+    """No weight: the observer sees the table (the motor response is not read); a weight 0.5 / 2 = 0.25."""
+    table = np.array([1e-3 + 2e-4j, -3e-5 + 1e-5j, 2e-6 - 4e-6j, 1e-7j, -5e-8 + 0j])
+    motor = 3.0 * table
+    z = np.exp(1j * OMEGA * STEP_S)
+    F, Q = (0.3 * z - 0.1) / (z - 0.5), 0.2 / (z - 0.5)
+    np.testing.assert_allclose(margins.open_loop_on(hand_loop(), OMEGA, table, motor),
+                               (2000.0 * table + F * table) / (1 - Q), rtol=1e-12)
+    loop = dataclasses.replace(hand_loop(), h_num=np.array([0.5]), h_den=np.array([2.0]))
+    np.testing.assert_allclose(margins.open_loop_on(loop, OMEGA, table, motor),
+                               (2000.0 * table + F * (0.25 * table + 0.75 * motor)) / (1 - Q), rtol=1e-12)
+
+
+def test_a_loop_whose_one_minus_Q_vanishes_gives_inf_and_nan_without_a_warning():
+    """Q = 0.5 / (z - 0.5) is 1 at z = 1 (0 Hz): L is infinite there, or not a number where the plant is 0 too."""
+    loop = dataclasses.replace(hand_loop(), q_num=np.array([0.0, 0.5]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        values = margins.open_loop_on(loop, np.array([0.0, 0.0, 10.0]), np.array([1e-3, 0.0, 1e-3]))
+    assert np.isinf(values[0]) and np.isnan(values[1]) and np.isfinite(values[2])
+
+
+def test_the_model_loop_is_the_axis_loop_with_the_models_polynomials():
+    from cosim.analysis.loops import discrete_loop
+    from cosim.controllers.loading import make_controller
+
+    y_axis = NominalAxis(J=3e-4, B=9.1e-3, K=0.49, lead_m_per_rad=AXIS.lead_m_per_rad)
+    controller = make_controller("ccc", STEP_S, NominalPlant(AXIS, y_axis), {"bandwidth_rad_s": 20.0})
+    model = axis_model(y_axis, AxisMechanics(moving_mass=8.0, screw_stiffness=3e6, screw_damping=200.0), STEP_S)
+    for across in (False, True):
+        loop = margins.model_loop(controller, "y", model, across_path=across)
+        reference = discrete_loop(controller, "y", y_axis, across_path=across)
+        assert loop.gain_V_per_m == reference.gain_V_per_m
+        np.testing.assert_array_equal(loop.p_num, model.p_num)
+        np.testing.assert_array_equal(loop.p_den, model.p_den)
+        np.testing.assert_array_equal(loop.pm_num, model.pm_num)
+    assert margins.model_loop(controller, "y", model, across_path=True).gain_V_per_m > \
+        margins.model_loop(controller, "y", model).gain_V_per_m  # the CCC gain adds across the path
+
+
+def test_the_margins_of_an_axis_are_the_worse_of_along_and_across_the_path():
+    from cosim.analysis.margins import open_loop_margins
+    from cosim.controllers.loading import make_controller
+
+    controller = make_controller("ccc", STEP_S, NominalPlant(AXIS, AXIS), {"bandwidth_rad_s": 10.0,
+                                                                           "ccc_gain_ratio": 4.0})
+    model = axis_model(AXIS, AxisMechanics(ground_stiffness=2e4), STEP_S)
+    each = [margins.with_modulus(open_loop_margins(margins.model_loop(controller, "x", model, across_path=a)))
+            for a in (False, True)]
+    assert margins.slack(each[1]) < margins.slack(each[0])  # more gain across the path: less margin
+    result = margins.axis_margins(controller, "x", model, None)
+    assert result["model"] == each[1]
+    # on lines given by the model's own response the across-path loop is the worse one too
+    f = np.geomspace(0.5, 499.0, 4000)
+    table, _ = model_response(model, 2 * math.pi * f, STEP_S)
+    measured = margins.axis_margins(controller, "x", model, MeasuredResponse(f, table, None))["measured"]
+    assert measured["phase_margin_deg"] == pytest.approx(each[1]["phase_margin_deg"], rel=1e-3)
+    assert measured["modulus_margin"] == pytest.approx(each[1]["modulus_margin"], rel=1e-3)
+
+
+def test_an_observer_on_the_motor_encoder_reads_the_measured_motor_response():
+    """2dof on a two-mass axis with its observer on the motor encoder: the margins on lines given by the model's
+    table and motor responses are those of the model (which carries both), not those of the table alone."""
+    from cosim.controllers.loading import make_controller
+
+    controller = make_controller("2dof", STEP_S, NominalPlant(AXIS, AXIS), {"bandwidth_rad_s": 20.0,
+                                                                            "dob_sensor": "motor"})
+    model = axis_model(AXIS, AxisMechanics(moving_mass=20.0, screw_stiffness=2e6, screw_damping=100.0), STEP_S)
+    f = np.geomspace(0.5, 499.0, 6000)
+    table, motor = model_response(model, 2 * math.pi * f, STEP_S)
+    result = margins.axis_margins(controller, "x", model, MeasuredResponse(f, table, motor))
+    table_only = margins.axis_margins(controller, "x", model, MeasuredResponse(f, table, table))
+    on_model, on_lines = result["model"], result["measured"]
+    # (the peak of S sits on a sharp resonance: the lines find it to a few 0.1 %)
+    assert on_lines["modulus_margin"] == pytest.approx(on_model["modulus_margin"], rel=5e-3)
+    assert on_lines["phase_margin_deg"] == pytest.approx(on_model["phase_margin_deg"], rel=5e-3)
+    assert table_only["measured"]["modulus_margin"] != pytest.approx(on_model["modulus_margin"], rel=5e-2)
