@@ -181,30 +181,6 @@ def test_a_simulated_axis_with_a_spring_to_ground_is_identified_within_its_uncer
     same_estimate(result.presliding, presliding)
 
 
-def test_the_creep_is_read_from_the_jogs_up_to_twice_the_slowest_and_the_rest_may_be_missing(sprung_record):
-    """Doctored readings: the slowest jogs read one level (no grid there), the jogs at twice that speed the grid,
-    the next ones (labelled 2.8 times the slowest) read off the grid, and there is no rest window. The grid is
-    still found, from the jogs at twice the slowest speed alone, and the noise at rest is unknown."""
-    record = sprung_record
-    x = record.data["x"].copy()
-    jogs = [w for w in record.profile.windows if w.kind == "jog"]
-    slowest = min(abs(w.speed_m_s) for w in jogs)
-    windows = []
-    for w in record.profile.windows:
-        if w.kind == "rest":
-            continue
-        if w.kind == "jog" and abs(w.speed_m_s) == slowest:
-            x[record.indices(w)] = x[record.indices(w)][0]
-        if w.kind == "jog" and abs(w.speed_m_s) == 4 * slowest:
-            x[record.indices(w)] += 0.4 * Q_M
-            w = Window("jog", w.start_s, w.end_s, math.copysign(2.8 * slowest, w.speed_m_s))
-        windows.append(w)
-    doctored = with_windows(record, windows, x=x)
-    sensor = est.identify_axis(doctored, FORCE_CONSTANT, 1.0, "linear", prior_J=20.0).table_sensor
-    assert sensor.resolution is not None and sensor.resolution.value == pytest.approx(Q_M, rel=1e-6)
-    assert math.isnan(sensor.noise_at_rest.value) and sensor.drift_at_rest is None
-
-
 def test_an_axis_whose_response_cannot_be_fitted_keeps_its_friction_from_the_jogs(sprung_record):
     """Noise of 2 cm on the rest and the multisine passes: no line is measured to 10 %, the dynamics are unknown
     with the reason, and the jogs are read without an inertia (no prior J) and without a spring."""
@@ -283,11 +259,17 @@ def test_a_two_mass_rotary_axis_with_a_motor_encoder(two_mass_record):
 
 
 # -- another step ---------------------------------------------------------------------------------------------
-def test_a_drift_at_rest_is_measured_per_second_at_a_2_ms_step():
-    """A rigid rotary axis sampled every 2 ms, both encoders drifting at rest (added to the record): the drift is in
-    m/s and rad/s of the record's own step."""
-    plant = Axis(mass=20.0, damping=100.0, coulomb=0.0, K=0.49, lead=LEAD)
-    record = simulate(plant, motor_q_rad=MOTOR_Q_RAD, step_s=2e-3, seed=2)
+@pytest.fixture(scope="module")
+def rotary_record():
+    """A rigid rotary axis without friction sampled every 2 ms, with a motor encoder."""
+    return simulate(Axis(mass=20.0, damping=100.0, coulomb=0.0, K=0.49, lead=LEAD), motor_q_rad=MOTOR_Q_RAD,
+                    step_s=2e-3, seed=2)
+
+
+def test_a_drift_at_rest_is_measured_per_second_at_a_2_ms_step(rotary_record):
+    """Both encoders drifting at rest (added to the record): the drift is in m/s and rad/s of the record's own
+    step."""
+    record = rotary_record
     rest = [w for w in record.profile.windows if w.kind == "rest"][0]
     sl = record.indices(rest)
     t = record.data["time"][sl]
@@ -303,3 +285,30 @@ def test_a_drift_at_rest_is_measured_per_second_at_a_2_ms_step():
     assert within(table, 40e-6), table
     assert within(motor, 40e-6 / LEAD), motor
     assert abs(result.friction.coulomb.value) <= 3 * result.friction.coulomb.std + 3 * result.friction.rms_residual_N
+
+
+def test_the_creep_is_read_from_the_jogs_up_to_twice_the_slowest_and_the_rest_may_be_missing(rotary_record):
+    """Doctored readings of both encoders: the slowest jogs read one level (no grid there), the jogs at twice that
+    speed the grid, the next ones (labelled 2.8 times the slowest) read off the grid, and there is no rest window.
+    The grids are still found, from the jogs at twice the slowest speed alone, and the noise at rest is unknown."""
+    record = rotary_record
+    x, theta = record.data["x"].copy(), record.data["theta_x"].copy()
+    jogs = [w for w in record.profile.windows if w.kind == "jog"]
+    slowest = min(abs(w.speed_m_s) for w in jogs)
+    windows = []
+    for w in record.profile.windows:
+        if w.kind == "rest":
+            continue
+        sl = record.indices(w)
+        if w.kind == "jog" and abs(w.speed_m_s) == slowest:
+            x[sl], theta[sl] = x[sl][0], theta[sl][0]
+        if w.kind == "jog" and abs(w.speed_m_s) == 4 * slowest:
+            x[sl] += 0.4 * Q_M
+            theta[sl] += 0.4 * MOTOR_Q_RAD
+            w = Window("jog", w.start_s, w.end_s, math.copysign(2.8 * slowest, w.speed_m_s))
+        windows.append(w)
+    doctored = with_windows(record, windows, x=x, theta_x=theta)
+    result = est.identify_axis(doctored, 0.49, LEAD, "rotary")
+    for sensor, q in ((result.table_sensor, Q_M), (result.motor_sensor, MOTOR_Q_RAD)):
+        assert sensor.resolution is not None and sensor.resolution.value == pytest.approx(q, rel=1e-6)
+        assert math.isnan(sensor.noise_at_rest.value) and sensor.drift_at_rest is None

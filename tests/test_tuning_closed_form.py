@@ -227,6 +227,10 @@ def test_the_model_loop_is_the_axis_loop_with_the_models_polynomials():
         np.testing.assert_array_equal(loop.p_num, model.p_num)
         np.testing.assert_array_equal(loop.p_den, model.p_den)
         np.testing.assert_array_equal(loop.pm_num, model.pm_num)
+    x_model = axis_model(AXIS, AxisMechanics(), STEP_S)
+    x_loop = margins.model_loop(controller, "x", x_model)
+    assert x_loop.gain_V_per_m == discrete_loop(controller, "x", AXIS).gain_V_per_m
+    assert x_loop.gain_V_per_m != margins.model_loop(controller, "y", x_model).gain_V_per_m  # its own J
     assert margins.model_loop(controller, "y", model, across_path=True).gain_V_per_m > \
         margins.model_loop(controller, "y", model).gain_V_per_m  # the CCC gain adds across the path
 
