@@ -573,3 +573,48 @@ def test_a_soft_screw_still_gives_a_backlash():
     record, friction = backlash_record(3e-6, 0.5, 1e-6, FORCES, SPEEDS)
     value, _ = est.fit_backlash(record, friction, Estimate(0.5, 0.0, "N/m"), 1e-3)
     assert value.value == pytest.approx(3e-6, rel=1e-4)
+
+
+def test_a_missing_level_is_on_the_grid_and_the_resolution_spread_reads_the_finest_steps_only():
+    """Levels 0..5 and 7..10 counts (the 6th never read): a grid of q, its spread from the one-count steps (all
+    exact: 0), not from the two-count step."""
+    q = 1e-6
+    levels = q * np.array([0, 1, 2, 3, 4, 5, 7, 8, 9, 10], dtype=float)
+    sensor = est.sensor_estimate(np.repeat(levels, 4), None, "m")
+    assert sensor.resolution.value == pytest.approx(q, rel=1e-12)
+    assert sensor.resolution.std < 1e-12 * q
+
+
+def test_a_block_of_levels_off_the_grid_is_no_grid_and_the_grid_may_start_anywhere():
+    q = 1e-6
+    off = q * np.array([0, 1, 2, 3, 4, 5.3, 6.3, 7.3, 8.3], dtype=float)  # all steps 1 count but one of 1.3
+    assert est.sensor_estimate(np.repeat(off, 3), None, "m").resolution is None
+    shifted = q * (0.37 + np.arange(12, dtype=float))  # a grid whose zero is not a count
+    assert est.sensor_estimate(np.repeat(shifted, 3), None, "m").resolution.value == pytest.approx(q, rel=1e-9)
+
+
+def test_the_drift_is_per_second_of_a_1_ms_step_by_default():
+    n = 400
+    rest = 1e-3 + 5e-6 * np.arange(n) * 1e-3 + 1e-8 * np.random.default_rng(2).standard_normal(n)
+    drift = est.sensor_estimate(np.zeros(3), rest, "m").drift_at_rest
+    assert drift.value == pytest.approx(5e-6, rel=0.05)
+
+
+def test_the_backlash_uncertainty_is_the_regressions_with_n_minus_2_degrees_of_freedom():
+    """Offsets disturbed by a fixed pattern: the stated deviation is sqrt(((A^T A)^-1)_bb RSS / (n - 2)), computed
+    here with numpy's lstsq."""
+    b, k = 3e-6, 2e6
+    record, friction = backlash_record(b, k, 1e-6, FORCES, SPEEDS)
+    pattern = np.array([2e-7, -1e-7, 0.0, 3e-7, -2e-7, 1e-7])
+    lead = 1e-3
+    for i, w in enumerate(record.profile.windows):
+        record.data["theta_x"][record.indices(w)] += pattern[i] / lead
+    value, misfit = est.fit_backlash(record, friction, Estimate(k, 0.0, "N/m"), lead)
+    signs = np.sign(SPEEDS)
+    a = np.column_stack([np.ones(6), 0.5 * signs])
+    y = 1e-6 + 0.5 * b * signs + pattern  # the motor's lead less F / k
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    residual = y - a @ coef
+    assert value.value == pytest.approx(coef[1], rel=1e-6)
+    assert value.std == pytest.approx(math.sqrt(np.linalg.inv(a.T @ a)[1, 1] * (residual @ residual) / 4), rel=1e-6)
+    assert misfit == pytest.approx(math.sqrt(np.mean(residual ** 2)), rel=1e-6)

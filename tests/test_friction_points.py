@@ -77,6 +77,13 @@ def test_a_window_of_fewer_than_ten_samples_is_no_jog_point():
 def test_the_velocity_of_an_accelerating_window_is_the_one_at_its_centre():
     points = friction_points(record([np.full(3000, 0.1)], [0.01], accel=0.5, x_start=0.2, samples=3000), KF)
     assert points.velocity_m_s[0] == pytest.approx(0.01, rel=1e-9)
+    assert points.force_N[0] == pytest.approx(KF * 0.1, rel=1e-12)  # no mass given: no inertia taken off
+
+
+def test_a_window_of_ten_samples_is_a_point_and_a_short_one_does_not_end_the_reading():
+    both = record([np.full(10, 0.1), np.full(10, 0.2)], [0.01, 0.01], samples=10)
+    both.profile.windows[0] = type(both.profile.windows[0])("jog", 0.0, 9 * STEP_S, 0.01)
+    np.testing.assert_allclose(friction_points(both, KF).force_N, [KF * 0.2])
 
 
 def test_only_jog_windows_are_read():
