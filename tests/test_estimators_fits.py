@@ -226,7 +226,7 @@ def test_a_two_mass_axis_gets_every_number_within_its_uncertainty_over_noise_see
                                     truth)
         assert 0.4 < ratio < 2.0 and worst < 3.5, (name, ratio, worst)
     d = fits[0]
-    assert d.resonance_damping.value > 0
+    assert d.resonance_damping.value > 0 and d.dead_time is None
     assert d.B_dynamic.value == pytest.approx(B + CT * LEAD ** 2, rel=0.05)
     units = {name: getattr(d, name).unit for name in truths}
     assert units == {"J": "kg m^2", "resonance_frequency": "Hz", "resonance_damping": "", "moving_mass": "kg",
@@ -239,10 +239,10 @@ def test_a_two_mass_axis_gets_every_number_within_its_uncertainty_over_noise_see
     assert names[-2:] == ["two-mass", "two-mass + dead time"]
 
 
-def test_a_two_mass_axis_with_one_step_of_dead_time():
-    d = est.fit_dynamics(two_mass_frf(1, delay_steps=1), K, LEAD, B, STEP_S)
+def test_a_two_mass_axis_with_one_and_a_half_steps_of_dead_time():
+    d = est.fit_dynamics(two_mass_frf(1, delay_steps=1.5), K, LEAD, B, STEP_S)
     assert d.structure == "two-mass + dead time"
-    assert abs(d.dead_time.value - STEP_S) < 3 * d.dead_time.std
+    assert abs(d.dead_time.value - 1.5 * STEP_S) < 3 * d.dead_time.std and d.dead_time.unit == "s"
     f_r, zeta = true_mode()
     assert abs(d.resonance_frequency.value - f_r) < 3 * d.resonance_frequency.std
     assert abs(d.resonance_damping.value - zeta) < 3 * d.resonance_damping.std
