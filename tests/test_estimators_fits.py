@@ -227,7 +227,13 @@ def test_a_two_mass_axis_gets_every_number_within_its_uncertainty_over_noise_see
         assert 0.4 < ratio < 2.0 and worst < 3.5, (name, ratio, worst)
     d = fits[0]
     assert d.resonance_damping.value > 0 and d.dead_time is None
-    assert d.B_dynamic.value == pytest.approx(B + CT * LEAD ** 2, rel=0.05)
+    assert (d.B_dynamic.value - B) / LEAD ** 2 == pytest.approx(CT, rel=0.2)  # the table's damper at the motor
+    assert d.B_dynamic.unit == "N m s/rad" and 0 <= d.B_dynamic.std < d.B_dynamic.value
+    assert d.fitted_band_Hz == (LINES_HZ[0], LINES_HZ[-1])
+    assert d.rms_log_residual == pytest.approx(1 / math.sqrt(2), rel=0.15)  # the noise's, as for a rigid axis
+    rejected = {c["name"]: c["rejected"] for c in d.candidates}
+    assert rejected["two-mass"] is None
+    assert rejected["two-mass + dead time"] == "the dead time is not resolved (below three standard deviations)"
     units = {name: getattr(d, name).unit for name in truths}
     assert units == {"J": "kg m^2", "resonance_frequency": "Hz", "resonance_damping": "", "moving_mass": "kg",
                      "screw_stiffness": "N/m", "screw_damping": "N s/m"}
@@ -291,13 +297,14 @@ def test_an_axis_that_cannot_be_fitted_has_every_number_unknown():
     assert d.resonance_frequency is None and d.screw_stiffness is None
 
 
-def test_the_points_are_weighted_by_their_own_uncertainty_with_a_floor():
+@pytest.mark.parametrize("scale", [1.0, 0.01])
+def test_the_points_are_weighted_by_their_own_uncertainty_with_a_floor(scale):
     """Points of different uncertainty: the fit is the weighted least squares of the three terms (computed here
-    with numpy), a point stated exact weighted as one of 0.1 % of the largest force."""
+    with numpy), a point stated exact weighted as one of 0.1 % of the largest force (also below 1 N)."""
     rng = np.random.default_rng(4)
-    sigma = np.where(np.abs(V) < 3e-3, 1.0, 0.05)
+    sigma = np.where(np.abs(V) < 3e-3, 1.0, 0.05) * scale
     sigma[-1] = 0.0
-    force = 0.7 + np.sign(V) * 12.0 + 150.0 * V + np.maximum(sigma, 0.01) * rng.standard_normal(len(V))
+    force = (0.7 + np.sign(V) * 12.0 + 150.0 * V) * scale + np.maximum(sigma, 0.01 * scale) * rng.standard_normal(len(V))
     fit = est.fit_friction(FrictionPoints(V.copy(), force, sigma))
     weight = 1.0 / np.maximum(sigma, 1e-3 * np.max(np.abs(force)))
     a = np.column_stack([np.ones_like(V), np.sign(V), V])
