@@ -618,3 +618,10 @@ def test_the_backlash_uncertainty_is_the_regressions_with_n_minus_2_degrees_of_f
     assert value.value == pytest.approx(coef[1], rel=1e-6)
     assert value.std == pytest.approx(math.sqrt(np.linalg.inv(a.T @ a)[1, 1] * (residual @ residual) / 4), rel=1e-6)
     assert misfit == pytest.approx(math.sqrt(np.mean(residual ** 2)), rel=1e-6)
+
+
+def test_the_resolution_is_the_median_of_the_finest_steps_not_of_all():
+    """A creep that mostly skips a level (steps of 1, 1, then 2 counts): the grid is the one-count step."""
+    q = 1e-6
+    levels = q * np.array([0, 1, 2, 4, 6, 8, 10, 12], dtype=float)
+    assert est.sensor_estimate(np.repeat(levels, 3), None, "m").resolution.value == pytest.approx(q, rel=1e-12)
