@@ -70,7 +70,7 @@ def test_propagation_is_the_gradient_sandwich():
 
 
 # -- discretisation --------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("scale", [0.1, 0.2, 3.0, 400.0])
+@pytest.mark.parametrize("scale", [0.1, 0.2, 1.2, 3.0, 400.0])
 def test_the_matrix_exponential_is_scipys(scale):
     rng = np.random.default_rng(2)
     m = rng.standard_normal((4, 4))
@@ -625,3 +625,28 @@ def test_the_resolution_is_the_median_of_the_finest_steps_not_of_all():
     q = 1e-6
     levels = q * np.array([0, 1, 2, 4, 6, 8, 10, 12], dtype=float)
     assert est.sensor_estimate(np.repeat(levels, 3), None, "m").resolution.value == pytest.approx(q, rel=1e-12)
+
+
+def test_a_drift_between_three_and_four_deviations_and_its_figures_in_closed_form():
+    """Rest readings a line of slope s plus a fixed pattern: the line's residual is the pattern's own, so its
+    deviation (ddof 2) is the noise, over sqrt(t.t) the slope's deviation; a slope of 3.5 of those is drift."""
+    n, step = 200, 1e-3
+    t = (np.arange(n) - 0.5 * (n - 1)) * step
+    pattern = 1e-7 * np.sin(np.arange(n) * 2.1)
+    fitted = np.polyval(np.polyfit(t, pattern, 1), t)
+    resid = pattern - fitted
+    slope_std = np.std(resid, ddof=2) / math.sqrt(float(t @ t))
+    sensor = est.sensor_estimate(np.zeros(3), 1e-3 + 3.5 * slope_std * t + pattern, "m", step)
+    assert sensor.drift_at_rest is not None
+    assert sensor.drift_at_rest.value == pytest.approx(3.5 * slope_std + np.polyfit(t, pattern, 1)[0], rel=1e-6)
+    assert sensor.drift_at_rest.std == pytest.approx(slope_std, rel=1e-9)
+    assert sensor.noise_at_rest.value == pytest.approx(np.std(resid, ddof=2), rel=1e-9)
+    assert sensor.noise_at_rest.std == pytest.approx(np.std(resid, ddof=2) / math.sqrt(2 * (n - 1)), rel=1e-9)
+
+
+def test_a_friction_curve_with_static_friction_but_no_stribeck_velocity_is_coulomb_and_viscous():
+    points = est.FrictionPoints(np.zeros(0), np.zeros(0), np.zeros(0))
+    fit = est.FrictionFit(coulomb=Estimate(10.0, 0.1, "N"), viscous=Estimate(50.0, 1.0, "N s/m"),
+                          offset=Estimate(0.5, 0.1, "N"), static=Estimate(15.0, 0.1, "N"), stribeck_velocity=None,
+                          points=points, rms_residual_N=0.0)
+    np.testing.assert_allclose(fit.force_N(np.array([-0.01, 0.02])), [0.5 - 10.0 - 0.5, 0.5 + 10.0 + 1.0])
