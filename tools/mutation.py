@@ -41,8 +41,11 @@ TARGETS: dict[str, list[str]] = {
                                       "tests/test_plant_units.py"],
     "plants/plantfile/routes.py": ["tests/test_plant_file_units.py", "tests/test_plant_file.py"],
     "plants/plantfile/connections.py": ["tests/test_plant_file_units.py", "tests/test_plant_file.py"],
-    "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_identify_gates.py",
-                                     "tests/test_identify.py"],
+    "identification/estimators.py": ["tests/test_friction_points.py", "tests/test_estimators_closed_form.py",
+                                     "tests/test_estimators_fits.py", "tests/test_identify_axis_synthetic.py"],
+    "identification/gates.py": ["tests/test_gates_closed_form.py"],
+    "tuning/margins.py": ["tests/test_tuning_closed_form.py"],
+    "tuning/model.py": ["tests/test_tuning_closed_form.py"],
     "metrics/circular.py": ["tests/test_circular_closed_form.py", "tests/test_circular_hand_traces.py",
                             "tests/test_circular_metrics.py"],
     "metrics/health.py": ["tests/test_run_health_closed_form.py", "tests/test_run_health.py"],
@@ -336,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     for module in modules:
         if module not in TARGETS and not args.tests:
             parser.error(f"{module} is not a core module ({', '.join(TARGETS)}); give --tests for another one")
-        tests = [t for t in (args.tests or TARGETS[module]) if (REPO / t).is_file()]
+        tests = [t for t in (args.tests or TARGETS[module]) if (REPO / t.split("::")[0]).is_file()]  # files or node ids
         if not tests:
             parser.error(f"none of the tests of {module} exists")
         print(f"{module}: mutating against {', '.join(tests)}", flush=True)
