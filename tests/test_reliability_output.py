@@ -127,6 +127,9 @@ def test_a_run_killed_between_the_renames_of_its_commit_leaves_the_previous_resu
     (tmp_path / ".out.staging-99999").mkdir()
     from cosim.results.folder import ResultFolder
 
+    # and the lock file of the killed run, which only a release removes
+    ResultFolder(out)._lock_path.write_text("pid 99999 since 2026-12-24 12:00:00\n")
+
     with ResultFolder(out) as folder:
         assert snapshot(out) == before  # the previous result is back in place
         assert not (tmp_path / ".out.staging-99999").exists()

@@ -260,3 +260,20 @@ def test_a_check_folder_written_before_the_marker_is_a_check_result(tmp_path, ca
     assert "holds the result of `cosim check`" in capsys.readouterr().err
     assert main(["check", str(REPO / "ci" / "circle_nominal_p.toml"), "--out", str(out)]) == 0
     assert read_marker(out)["command"] == "check" and not (out / "circle_a").exists()
+
+
+def test_only_a_lock_left_by_a_killed_run_makes_a_folder_look_for_its_leftovers(tmp_path, monkeypatch):
+    """Looking means listing the parent folder: a sweep's ten thousand point folders would make that quadratic."""
+    from cosim.results.folder import ResultFolder
+
+    looked = []
+    monkeypatch.setattr(ResultFolder, "_recover", lambda self: looked.append(self.out.name))
+    for k in range(3):
+        with ResultFolder(tmp_path / f"point{k}") as folder:
+            folder.discard()
+    assert looked == []  # each lock was new: nothing can have been left
+    ResultFolder(tmp_path / "killed")._lock_path.write_text("pid 99999 since 2026-12-24 12:00:00\n")
+    with ResultFolder(tmp_path / "killed") as folder:
+        folder.discard()
+    assert looked == ["killed"]
+    assert not ResultFolder(tmp_path / "killed")._lock_path.exists()  # released as any other

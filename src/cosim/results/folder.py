@@ -122,6 +122,8 @@ class ResultFolder:
         self.staging = self.out.parent / f".{self.out.name}.staging-{os.getpid()}"
         self._lock_path = self.out.parent / f".{self.out.name}.lock"
         self._lock_fd: int | None = None
+        #: The lock file was there before this run took it: its last holder was killed (release removes it).
+        self._lock_was_left = False
         self.committed = False
 
     # -- taking the folder ----------------------------------------------------------------------------------------
@@ -130,7 +132,8 @@ class ResultFolder:
         self._lock()
         try:
             self._check_contents()
-            self._recover()
+            if self._lock_was_left:  # only a run killed while it held the lock leaves anything beside the folder
+                self._recover()
             if self.in_place:
                 self._aside = self.out.parent / f".{self.out.name}.old-{os.getpid()}"
                 if self.out.exists():
@@ -219,8 +222,17 @@ class ResultFolder:
 
     def _lock(self) -> None:
         while True:
+            left = False
             try:
-                fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+                fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                left = True
+                try:
+                    fd = os.open(self._lock_path, os.O_RDWR, 0o644)
+                except FileNotFoundError:  # its holder released it just now: try again
+                    continue
+                except OSError as exc:
+                    raise OutputError.from_os_error(exc, self._lock_path) from exc
             except OSError as exc:
                 raise OutputError.from_os_error(exc, self._lock_path) from exc
             try:
@@ -241,6 +253,7 @@ class ResultFolder:
                 break
             os.close(fd)
         self._lock_fd = fd
+        self._lock_was_left = left
         try:
             note = f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode()
             # written, then cut to its length: on ext4 a truncation to 0 makes the close flush (~4 ms per run)
