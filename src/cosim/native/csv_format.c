@@ -253,7 +253,7 @@ long cosim_csv_slow_values(const double *values, long count)
         uint64_t digits;
         int x;
         double v = values[k];
-        if (isfinite(v) && v != 0.0 && !(FAST_TEXT && seventeen_digits(v, &digits, &x)))
+        if (isfinite(v) && v != 0.0 && !seventeen_digits(v, &digits, &x))
             slow++;
     }
     return slow;

@@ -165,8 +165,6 @@ def _run_on_dask(jobs, scheduler: str, finished) -> None:
 def _dask_round(client, bundle, batches: list[list], finished, last: bool = False) -> list:
     """Run ``batches`` (lists of shipped points) as one task each, with the files scattered anew; return the
     points of the tasks that failed, or with ``last`` make each a failed row."""
-    from concurrent.futures import CancelledError
-
     from distributed import as_completed as dask_completed
 
     from cosim.studies.sweep.shipping import run_shipped_points
@@ -179,7 +177,7 @@ def _dask_round(client, bundle, batches: list[list], finished, last: bool = Fals
         batch = batch_of[future]
         try:
             rows = future.result()
-        except (CancelledError, Exception) as exc:  # noqa: BLE001 - a lost worker (KilledWorker), lost files
+        except Exception as exc:  # noqa: BLE001 - a lost worker (KilledWorker), files lost with one (cancelled)
             if not last:
                 failed += batch
                 continue
