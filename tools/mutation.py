@@ -110,7 +110,9 @@ def _mutmut_config(module: str, tests: list[str]) -> str:
         "",
         "[tool.pytest.ini_options]",
         'testpaths = ["tests"]',
-        "timeout = 300",
+        # a mutant that blocks the loop (waiting, so mutmut's CPU-time limit never fires) is killed after a minute:
+        # no targeted test takes more than a few seconds unmutated
+        "timeout = 60",
         "",
     ])
 
