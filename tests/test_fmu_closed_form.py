@@ -93,17 +93,38 @@ def test_the_screw_deflects_by_the_friction_over_its_stiffness_plus_half_the_bac
                                        rel=1e-5)
 
 
+def _phi(ah: float, h: float) -> tuple[float, float]:
+    """phi1 = int_0^h e^(-a s) ds and phi2 = int_0^h phi1, by their Taylor series to 14 terms (a second statement
+    of the FMU's four-term series; the terms left out are below 1e-40 of the sum for ah < 1e-3)."""
+    phi1 = h * sum((-ah) ** k / math.factorial(k + 1) for k in range(14))
+    phi2 = h * h * sum((-ah) ** k / math.factorial(k + 2) for k in range(14))
+    return phi1, phi2
+
+
 def test_the_linear_step_at_the_edge_of_its_series_is_exact_to_its_last_term():
-    """B h / J = 0.99e-3, just inside the series branch: from rest theta = T/J (e^-ah - 1 + ah) / a^2, to 2e-12 (the
-    series' last kept term is 1.6e-11 of it)."""
+    """B h / J = 0.99e-3, just inside the series branch: from rest theta = T/J phi2 and omega = T/J phi1, to a few
+    units of the last place (the series' fourth term is 1.6e-14 of phi1 there)."""
     prm = start_values()
     a = prm["B_x"] / prm["J_x"]
     h = 0.99e-3 / a
     plant = Plant({**QUIET, "nonlinear": False})
     plant.step(h, u_x=2.5, u_y=0.0, d_x=0.0, d_y=0.0)
     torque = prm["K_x"] * 2.5
-    expected = torque / prm["J_x"] * (math.expm1(-a * h) + a * h) / (a * a)
-    assert plant.get("theta_x")[0] == pytest.approx(expected, rel=2e-12, abs=0.0)
+    phi1, phi2 = _phi(a * h, h)
+    theta, omega = plant.get("theta_x", "omega_x")
+    assert theta == pytest.approx(torque / prm["J_x"] * phi2, rel=4e-15, abs=0.0)
+    assert omega == pytest.approx(torque / prm["J_x"] * phi1, rel=4e-15, abs=0.0)
+
+
+def test_an_axis_without_static_friction_has_none_while_the_other_has_its_own():
+    """F_s_y = F_c_y = 0 turns friction off on Y alone: Y settles at K u / B exactly, X is held back by its
+    friction."""
+    prm = start_values()
+    plant = _rigid(friction=True, F_s_y=0.0, F_c_y=0.0, internal_step=1e-5)
+    _settle(plant, 1.0, u_x=3.0, u_y=3.0, d_x=0.0, d_y=0.0)
+    omega_x, omega_y = plant.get("omega_x", "omega_y")
+    assert omega_y == pytest.approx(prm["K_y"] * 3.0 / prm["B_y"], rel=1e-6, abs=0.0)
+    assert omega_x < 0.97 * prm["K_x"] * 3.0 / prm["B_x"]  # 40 N of friction on X take 4.3 % off
 
 
 @pytest.mark.parametrize("h", [1e-5, 2e-3])

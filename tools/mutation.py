@@ -61,11 +61,13 @@ TARGETS: dict[str, list[str]] = {
     "native/fast_loop.c": ["tests/test_fast_loop_closed_form.py", "tests/test_saturation.py", "tests/test_fast_loop.py",
                            "tests/test_fast_loop_plant.py"],
     "native/csv_format.c": ["tests/test_csv_format.py"],
-    "fmus/xytable/model.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_accuracy.py"],
+    "fmus/xytable/model.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_model_table.py",
+                             "tests/test_fmu_framework_edges.py", "tests/test_fmu_accuracy.py"],
     "fmi/model_exchange.py": ["tests/test_model_exchange.py"],
     "plants/ssp/reader.py": ["tests/test_ssp.py"],
     "plants/ssp/system.py": ["tests/test_ssp.py"],
-    "fmus/framework/fmu_core.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_calls.py"],
+    "fmus/framework/fmu_core.c": ["tests/test_fmu_framework_edges.py", "tests/test_fmu_closed_form.py",
+                                  "tests/test_fmu_calls.py"],
 }
 
 
