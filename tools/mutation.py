@@ -62,6 +62,7 @@ TARGETS: dict[str, list[str]] = {
                            "tests/test_fast_loop_plant.py"],
     "native/csv_format.c": ["tests/test_csv_format.py"],
     "fmus/xytable/model.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_model_table.py",
+                             "tests/test_fmu_model_check.py", "tests/test_fmu_me_derivatives.py",
                              "tests/test_fmu_framework_edges.py", "tests/test_fmu_accuracy.py"],
     "fmi/model_exchange.py": ["tests/test_model_exchange.py"],
     "plants/ssp/reader.py": ["tests/test_ssp.py"],
