@@ -106,13 +106,13 @@ def _fastest_mode_rad_s(axis: str, friction: bool) -> float:
     return math.sqrt(rate2)
 
 
-@pytest.mark.parametrize("friction", [False, True])
-def test_the_coarse_step_warning_names_each_axis_and_its_fastest_mode(friction):
+@pytest.mark.parametrize("friction, extra", [(False, {}), (True, {}), (True, {"c_screw_x": 1e14})])
+def test_the_coarse_step_warning_names_each_axis_and_its_fastest_mode(friction, extra):
     """A step coarse for both axes gives one warning per axis, with w = sqrt(k (p^2 / J_m + 1 / m)), or
-    sqrt((k + sigma0) / m) where the bristles are stiffer."""
+    sqrt((k + sigma0) / m) where the bristles are stiffer; the screw's damping does not enter."""
     rates = {a: _fastest_mode_rad_s(a, friction) for a in "xy"}
     h = 0.6 / min(rates.values())
-    ok, messages = initialise({"friction": friction, "internal_step": h})
+    ok, messages = initialise({"friction": friction, "internal_step": h, **extra})
     assert ok
     coarse = [m for m in warnings(messages) if "is coarse for the fastest" in m]
     assert coarse == [f"internal_step = {h:g} s is coarse for the fastest {a} mode ({rates[a]:g} rad/s): results "

@@ -67,6 +67,9 @@ TARGETS: dict[str, list[str]] = {
     "fmi/model_exchange.py": ["tests/test_model_exchange.py"],
     "plants/ssp/reader.py": ["tests/test_ssp.py"],
     "plants/ssp/system.py": ["tests/test_ssp.py"],
+    "fmus/framework/fmu_framework.c": ["tests/test_fmu_framework_edges.py", "tests/test_fmu_calls.py"],
+    "fmus/framework/me/fmu_model_exchange.c": ["tests/test_fmu_me_derivatives.py", "tests/test_model_exchange.py"],
+    "fmus/framework/fmi3/fmu_framework3.c": ["tests/test_fmi3.py"],
     "fmus/framework/fmu_core.c": ["tests/test_fmu_framework_edges.py", "tests/test_fmu_closed_form.py",
                                   "tests/test_fmu_calls.py"],
 }
