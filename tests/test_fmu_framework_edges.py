@@ -158,6 +158,50 @@ def test_an_unknown_category_is_reported_with_its_place_in_the_list():
     assert '"logNoSuchThing" (category 2 of 3)' in plant.errors()[-1]
 
 
+def test_an_empty_instance_name_is_refused_with_a_message():
+    unzip_dir, md = unpacked()
+    messages: list[str] = []
+
+    def logger(env, instance_name, status, category, message):  # noqa: ANN001 - ctypes callback
+        messages.append(message.decode())
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="")
+    with pytest.raises(Exception):
+        fmu.instantiate(callbacks=callbacks)
+    assert messages == ["fmi2Instantiate: the instance name must be a non-empty string"]
+
+
+def test_a_percent_sign_in_a_message_reaches_a_printf_style_host_doubled():
+    """The host's logger formats the message again: the FMU doubles every '%' so that it prints verbatim."""
+    plant = Plant(dict(QUIET), initialize=False)
+    with pytest.raises(FMICallException):
+        plant.fmu.setDebugLogging(True, ["log%d%%"])
+    assert plant.errors()[-1] == ('fmi2SetDebugLogging: unknown log category "log%%d%%%%" (category 1 of 1); known: '
+                                  "logEvents, logStatusWarning, logStatusError")
+
+
+@pytest.mark.parametrize("kind", [0, 1, 3])  # fmi2DoStepStatus, fmi2PendingStatus, fmi2Terminated
+def test_only_the_last_successful_time_is_a_real_status(kind):
+    plant = Plant(dict(QUIET))
+    with pytest.raises(FMICallException):
+        plant.fmu.getRealStatus(kind)
+    assert plant.errors()[-1] == (f"fmi2GetRealStatus: status kind {kind} is not available (only "
+                                  "fmi2LastSuccessfulTime = 2)")
+
+
+@pytest.mark.parametrize("kind", [0, 1, 2])
+def test_only_terminated_is_a_boolean_status(kind):
+    plant = Plant(dict(QUIET))
+    assert not plant.fmu.getBooleanStatus(3)  # fmi2Terminated: the FMU never asks to stop
+    with pytest.raises(FMICallException):
+        plant.fmu.getBooleanStatus(kind)
+
+
 # ---------------------------------------------------------------------------------------------- experiment
 
 def test_the_stop_time_may_equal_the_start_time_but_not_be_infinite():

@@ -90,6 +90,21 @@ def test_the_compliant_right_hand_side_is_the_documented_equations(me_fmu, effec
                                    atol=1e-9 * np.abs(fmu_order(rhs(0.0, state))).max())
 
 
+def test_an_axis_without_static_friction_has_a_frictionless_right_hand_side(me_fmu):
+    """F_s_y = F_c_y = 0: Y's entries are those of the frictionless equations, X keeps its friction (the axes
+    uncoupled, so each axis's entries are its own)."""
+    u, d = (1.0, -2.0), (0.0, 0.0)
+    effects = {"inertial_coupling": False, "F_s_y": 0.0, "F_c_y": 0.0}
+    model = Model(me_fmu, effects)
+    model.set(u_x=u[0], u_y=u[1], d_x=d[0], d_y=d[1])
+    with_friction = reference_derivatives({**PRM, **QUIET, "inertial_coupling": False}, u, d)
+    without = reference_derivatives({**PRM, **QUIET, "inertial_coupling": False, "friction": False}, u, d)
+    for state in random_states(4, 4):
+        expected = np.concatenate([with_friction(0.0, state)[:5], without(0.0, state)[5:]])
+        got = model.derivatives(fmu_order(state))
+        np.testing.assert_allclose(got, fmu_order(expected), rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
 def test_the_linear_right_hand_side_is_eq3(me_fmu):
     """nonlinear = false: d theta/dt = omega, J d omega/dt = K u + d - B omega on each axis, nothing else moves."""
     model = Model(me_fmu, {"nonlinear": False})
