@@ -145,3 +145,37 @@ def test_the_nominals_are_the_scales_the_readme_states_and_fill_only_the_array_a
     expected = [scale for scale in (1.0, 10.0, 1e-3, 10.0 * P, 1e-6) for _ in range(2)]
     assert list(nominal)[:N_STATES] == pytest.approx(expected, rel=1e-15, abs=0)
     assert list(nominal)[N_STATES:] == [-1.0] * 4
+
+
+def test_states_and_derivatives_are_also_real_variables_after_the_models_own(me_fmu):
+    """The ME description lists state[i] and der(state[i]) after the model's variables: reading them gives the
+    continuous states and their derivatives; one past them is unknown."""
+    _, md = me_fmu
+    model = Model(me_fmu, {})
+    model.set(u_x=1.5, u_y=-0.5)
+    state = fmu_order(random_states(5, 1)[0])
+    derivatives = model.derivatives(state)
+    by_name = {v.name: v.valueReference for v in md.modelVariables}
+    states = [by_name[f"state[{i + 1}]"] for i in range(N_STATES)]
+    ders = [by_name[f"der(state[{i + 1}])"] for i in range(N_STATES)]
+    assert model.fmu.getReal(states) == list(state)
+    assert model.fmu.getReal(ders) == list(derivatives)
+    assert model.fmu.getReal([ders[3], states[0], by_name["x_true"]])[:2] == [derivatives[3], state[0]]
+    last = max(by_name.values())
+    with pytest.raises(Exception):
+        model.fmu.getReal([last + 1])
+
+
+def test_the_outputs_follow_the_state_the_host_set_also_after_terminate(me_fmu):
+    model = Model(me_fmu, {"squareness": False})
+    state = fmu_order(random_states(6, 1)[0])
+    x = (ctypes.c_double * N_STATES)(*state)
+    model.fmu.setContinuousStates(x, N_STATES)
+    model.fmu.terminate()
+    s_x, s_y = state[4], state[5]  # table positions: 2 S_POS + axis
+    assert model.fmu.getReal([model.vr["x"][0], model.vr["y"][0], model.vr["theta_x"][0]]) == [s_x, s_y, state[0]]
+
+
+def test_no_event_indicators_come_as_a_null_array(me_fmu):
+    model = Model(me_fmu, {})
+    assert model.fmu.fmi2GetEventIndicators(model.fmu.component, None, 0) == 0

@@ -36,7 +36,8 @@ fmi2Status fmu_me_get_real(FmuInstance *inst, const unsigned vr[], size_t nvr, d
     for (size_t i = 0; i < nvr; i++) {
         const unsigned k = vr ? vr[i] : 0u;
         if (k < MODEL_N_VARIABLES) {
-            if (inst->model_exchange && inst->s.mode == FMU_MODE_STEP_COMPLETE) fmu_model_outputs(inst);
+            /* outputs follow the state the host set (initialisation mode computes its own, in fmu_get_values) */
+            if (inst->model_exchange && inst->s.mode != FMU_MODE_INITIALIZATION) fmu_model_outputs(inst);
             if (fmu_get_values(inst, "fmi2GetReal", &vr[i], 1, FMU_REAL, FMU_C_DOUBLE, &value[i]) != fmi2OK)
                 return fmi2Error;
         } else if (k < MODEL_N_VARIABLES + MODEL_N_STATES) {
