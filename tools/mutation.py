@@ -70,7 +70,7 @@ TARGETS: dict[str, list[str]] = {
     "fmus/framework/fmu_framework.c": ["tests/test_fmu_framework_edges.py", "tests/test_fmu_model_check.py",
                                        "tests/test_fmu_me_derivatives.py", "tests/test_fmu_calls.py"],
     "fmus/framework/me/fmu_model_exchange.c": ["tests/test_fmu_me_derivatives.py", "tests/test_model_exchange.py"],
-    "fmus/framework/fmi3/fmu_framework3.c": ["tests/test_fmi3.py"],
+    "fmus/framework/fmi3/fmu_framework3.c": ["tests/test_fmu_fmi3_edges.py", "tests/test_fmi3.py"],
     "fmus/framework/fmu_core.c": ["tests/test_fmu_framework_edges.py", "tests/test_fmu_closed_form.py",
                                   "tests/test_fmu_calls.py"],
 }
