@@ -9,8 +9,9 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Model
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Model, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE)
 
 from cosim.fmi.build import build_fmu
 from test_fmu_support import MODEL_DIR, TWO_PI, reference_derivatives, start_values
@@ -35,7 +36,16 @@ class Model:
         self.vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
         self.fmu = FMU2Model(guid=md.guid, unzipDirectory=unzip_dir,
                              modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
-        self.fmu.instantiate()
+        self.messages: list[str] = []
+
+        def log(env, instance_name, status, category, message):  # noqa: ANN001 - ctypes callback
+            self.messages.append(message.decode())
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.fmu.instantiate(callbacks=self._callbacks)
         self.fmu.setupExperiment(startTime=0.0)
         self.set(**{**QUIET, **params})
         self.fmu.enterInitializationMode()
@@ -164,6 +174,19 @@ def test_states_and_derivatives_are_also_real_variables_after_the_models_own(me_
     last = max(by_name.values())
     with pytest.raises(Exception):
         model.fmu.getReal([last + 1])
+    assert model.messages[-1] == (f"fmi2GetReal: unknown value reference {last + 1} (this FMU has value references "
+                                  f"0 to {last})")
+
+
+def test_only_the_states_given_are_checked_and_taken(me_fmu):
+    """A NaN past the nx states given is neither refused nor read."""
+    model = Model(me_fmu, {})
+    state = fmu_order(random_states(7, 1)[0])
+    x = (ctypes.c_double * (N_STATES + 1))(*state, math.nan)
+    model.fmu.setContinuousStates(x, N_STATES)
+    read = (ctypes.c_double * N_STATES)()
+    model.fmu.getContinuousStates(read, N_STATES)
+    assert list(read) == list(state)
 
 
 def test_the_outputs_follow_the_state_the_host_set_also_after_terminate(me_fmu):
