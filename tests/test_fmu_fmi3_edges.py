@@ -62,5 +62,8 @@ def test_the_time_is_read_among_the_models_variables_in_the_order_asked(fmi3_bui
     assert fmu.fmi3GetFloat64(fmu.component, refs, 2, values, 2) == 0
     assert list(values) == [0.25 + 3 * 1e-3, got[0], -7.0]
     assert fmu.fmi3GetFloat64(fmu.component, None, 0, None, 0) == 0
+    with pytest.raises(Exception):  # one value asked without its reference
+        fmu.fmi3GetFloat64(fmu.component, None, 1, values, 1)
+    assert messages[-1] == "fmi3GetFloat64: NULL array for 1 values"
     fmu.terminate()
     fmu.freeInstance()
