@@ -202,3 +202,27 @@ def test_the_outputs_follow_the_state_the_host_set_also_after_terminate(me_fmu):
 def test_no_event_indicators_come_as_a_null_array(me_fmu):
     model = Model(me_fmu, {})
     assert model.fmu.fmi2GetEventIndicators(model.fmu.component, None, 0) == 0
+
+
+def test_a_co_simulation_instance_of_the_me_build_keeps_its_last_outputs_after_a_failed_step(me_fmu):
+    """The build exports both interfaces; as Co-Simulation the outputs are those of the last step that succeeded
+    (a step whose state stops being finite does not update them)."""
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi1 import FMICallException
+
+    unzip_dir, md = me_fmu
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="cs")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["encoder_resolution"], vr["x0"]], [0.0, 0.01])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([vr["u_x"]], [1.0])
+    fmu.doStep(0.0, 1e-3)
+    before = fmu.getReal([vr["x"], vr["theta_x"]])
+    fmu.setReal([vr["d_x"], vr["d_y"]], [1e308, -1e308])
+    with pytest.raises(FMICallException):
+        fmu.doStep(1e-3, 1e-3)
+    assert fmu.getReal([vr["x"], vr["theta_x"]]) == before
