@@ -57,6 +57,7 @@ COMBINATIONS = [
     ("2dof", {**MECHANICS, "dob_sensor": "table"}, {"scenario": "dc_disturbance"}),
     ("2dof", {**MECHANICS, "dob_sensor": "motor", "blend_time_s": 0}, {"trajectory": "square"}),
     ("2dof", {**MECHANICS, "dob_sensor": "motor"}, {"params": {"x0": 0.012, "y0": -0.004}, "stop_time_s": 0.3}),
+    ("ccc_dob", {}, {"stop_time_s": 4.5}),  # two chunks of the record block (4096 rows)
     ("2dof", {**MECHANICS, "ff_advance_steps": 1.5, "deflection_ff": False}, {"scenario": "model_error"}),
     ("2dof", {**MECHANICS, "presliding_travel_x_m": 0, "stribeck_velocity_y_m_s": 0.01,
               "viscous_friction_x_N_s_m": 30.0, "backlash_force_N": 5.0}, {}),

@@ -272,6 +272,65 @@ def test_a_failing_instance_stops_the_compiled_loop_where_the_python_loop_stops(
     np.testing.assert_array_equal(rows, py_rows)
 
 
+THREE_INSTANCES = """
+[plant]
+name = "one per axis and a third driven by X that loads Y, one of them failing"
+order = ["ax", "ay", "az"]
+[fmu.ax]
+file = "{fmu}"
+{ax}
+[fmu.ay]
+file = "{fmu}"
+{ay}
+[fmu.az]
+file = "{fmu}"
+{az}
+{nominal}
+[signals]
+u_x = {{ fmu = "ax", variable = "u_x" }}
+u_y = {{ fmu = "ay", variable = "u_y" }}
+x = {{ fmu = "ax", variable = "x" }}
+y = {{ fmu = "ay", variable = "y" }}
+
+[[connections]]
+from = "ax.x"
+to = "az.u_x"
+gain = 50.0
+gain_unit = "V/m"
+
+[[connections]]
+from = "az.x"
+to = "ay.d_y"
+gain = 1e-3
+gain_unit = "N.m/m"
+"""
+
+
+@pytest.mark.parametrize("failing", ["ax", "az"])  # the first and the third of three (the second: above)
+def test_a_failing_first_or_third_instance_stops_the_compiled_loop_where_the_python_loop_stops(
+        tmp_path, monkeypatch, failing):
+    from cosim.fmi.build import build_fmu
+
+    faulty = build_fmu(REPO / "fmus" / "faulty", tmp_path / "faulty.fmu")
+    fault = "parameters = { fault = 2, fault_time = 0.1 }"
+    plant = tmp_path / "three.toml"
+    plant.write_text(THREE_INSTANCES.format(fmu=faulty, nominal=NOMINAL,
+                                            **{name: fault if name == failing else "" for name in ("ax", "ay", "az")}))
+    runs = []
+    for setting in ("1", "0"):
+        monkeypatch.setenv("COSIM_NATIVE", setting)
+        out = tmp_path / setting
+        report = run(RunConfig(plant=plant, controller="ccc", out=out, plot=False, progress=False,
+                               timeseries_format="npy", stop_time_s=0.2))
+        runs.append((report.exit_code, str(report.outcome.error), np.load(out / "timeseries.npy"),
+                     json.loads((out / "summary.json").read_text())))
+    (code, error, rows, summary), (py_code, py_error, py_rows, py_summary) = runs
+    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
+    assert code == py_code != 0 and error == py_error and failing in error and "fmi2DoStep" in error
+    assert rows.shape[0] == 101  # up to the step that failed, t = 0.1 s
+    np.testing.assert_array_equal(rows, py_rows)
+
+
 class Keep(Observer):
     def start(self, columns, total_steps):
         self.parts = []
