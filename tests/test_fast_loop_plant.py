@@ -331,6 +331,51 @@ def test_a_failing_first_or_third_instance_stops_the_compiled_loop_where_the_pyt
     np.testing.assert_array_equal(rows, py_rows)
 
 
+ONE_MOTOR_ANGLE_NAN = """
+[plant]
+name = "a motor angle on X, one that is NaN on Y"
+order = ["ax", "ay", "aw"]
+[fmu.ax]
+file = "{fmu}"
+[fmu.ay]
+file = "{fmu}"
+[fmu.aw]
+file = "{fmu}"
+parameters = {{ fault = 4, fault_time = 0.0 }}
+{nominal}
+[signals]
+u_x = {{ fmu = "ax", variable = "u_x" }}
+u_y = {{ fmu = "ay", variable = "u_y" }}
+x = {{ fmu = "ax", variable = "x" }}
+y = {{ fmu = "ay", variable = "y" }}
+theta_x = {{ fmu = "ax", variable = "x", gain = 628.0, gain_unit = "rad/m" }}
+theta_y = {{ fmu = "aw", variable = "y", gain = 628.0, gain_unit = "rad/m" }}
+"""
+
+
+def test_one_motor_angle_that_is_nan_leaves_the_observer_on_the_scales_as_in_python(tmp_path, monkeypatch):
+    """dob_sensor = auto takes the motor encoders only when both angles are finite: with theta_y NaN the first
+    sample observes the scales, and the run stops at that row with its command (compiled as in Python)."""
+    from cosim.fmi.build import build_fmu
+
+    faulty = build_fmu(REPO / "fmus" / "faulty", tmp_path / "faulty.fmu")
+    plant = tmp_path / "nan_angle.toml"
+    plant.write_text(ONE_MOTOR_ANGLE_NAN.format(fmu=faulty, nominal=NOMINAL))
+    runs = []
+    for setting in ("1", "0"):
+        monkeypatch.setenv("COSIM_NATIVE", setting)
+        out = tmp_path / setting
+        report = run(RunConfig(plant=plant, controller="ccc_dob", controller_params={"dob_sensor": "auto"}, out=out,
+                               plot=False, progress=False, timeseries_format="npy", stop_time_s=0.05))
+        runs.append((report.exit_code, np.load(out / "timeseries.npy"), json.loads((out / "summary.json").read_text())))
+    (code, rows, summary), (py_code, py_rows, py_summary) = runs
+    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
+    assert code == py_code != 0 and rows.shape[0] == 1 and "theta_y" in summary["error"]
+    columns = summary["columns"]
+    assert np.isfinite(rows[0, columns.index("u_x")]) and np.isfinite(rows[0, columns.index("u_y")])
+    np.testing.assert_array_equal(rows, py_rows)
+
+
 class Keep(Observer):
     def start(self, columns, total_steps):
         self.parts = []
