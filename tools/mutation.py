@@ -63,8 +63,8 @@ TARGETS: dict[str, list[str]] = {
     "native/csv_format.c": ["tests/test_csv_format.py"],
     "fmus/xytable/model.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_accuracy.py"],
     "fmi/model_exchange.py": ["tests/test_model_exchange.py"],
-    "plants/ssp/reader.py": ["tests/test_ssp.py"],
-    "plants/ssp/system.py": ["tests/test_ssp.py"],
+    "plants/ssp/reader.py": ["tests/test_ssp.py", "tests/test_ssp_closed_form.py"],
+    "plants/ssp/system.py": ["tests/test_ssp.py", "tests/test_ssp_closed_form.py"],
     "fmus/framework/fmu_core.c": ["tests/test_fmu_closed_form.py", "tests/test_fmu_calls.py"],
 }
 

@@ -2,9 +2,11 @@
 :class:`SystemPlant` (its components stepped as a :class:`~cosim.plants.mapped.MappedPlant`).
 
 The system's variables are its connectors (``U``) and its components' parameters and outputs
-(``COMPONENT.VARIABLE``). A connection applies ``end = unit_conversion(factor * start + offset)``: the
-linear transformation in the start connector's unit, then the conversion into the end's unit. The
-components step in :func:`cosim.plants.order.stepping_order` from the system's input connectors.
+(``COMPONENT.VARIABLE``). A connection applies ``end = factor * unit_conversion(start) + offset``: as SSP 1.0
+defines its ``LinearTransformation``, the start's value is converted into the end connector's unit first. A unit's
+offset is left out for a ``relativeQuantity`` (a difference); a system connector is one when every component
+variable it is connected to is. The components step in :func:`cosim.plants.order.stepping_order` from the
+system's input connectors.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from cosim.plant import Plant
 from cosim.plants.order import Link, direct_outputs, late_links, stepping_order
 from cosim.plants.ssp.reader import Connection as SspConnection
 from cosim.plants.ssp.reader import System, SystemStructure, read_ssp
-from cosim.plants.units import Affine, Unit, conversion, from_fmi, parse_unit
+from cosim.plants.units import Affine, Unit, conversion, from_fmi, parse_unit, to_si
 
 _CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter", "calculatedParameter": "calculatedParameter"}
 
@@ -121,6 +123,7 @@ class SspSystem:
 
     def _variables(self) -> dict[str, Variable]:
         result = {}
+        relative = self._relative_connectors()
         for c in self.system.connectors:
             if c.kind not in _CAUSALITY:
                 raise ConfigError(f"{self.path}: system connector {c.name!r} is of kind {c.kind!r}; cosim maps "
@@ -128,13 +131,28 @@ class SspSystem:
             result[c.name] = Variable(name=c.name, type=c.type or "Real", fmi_type=c.type or "Real",
                                       causality=_CAUSALITY[c.kind],
                                       variability="fixed" if "arameter" in c.kind else "continuous",
-                                      initial=None, start=None, unit=c.unit, relative_quantity=False,
+                                      initial=None, start=None, unit=c.unit, relative_quantity=relative.get(c.name, False),
                                       description=f"connector of system {self.system.path}", value_reference=-1)
         for name, archive in self.components.items():
             for v in archive.variables.values():
                 if v.causality in ("parameter", "output", "calculatedParameter"):
                     result[f"{name}.{v.name}"] = dataclasses.replace(v, name=f"{name}.{v.name}")
         return result
+
+    def _relative_connectors(self) -> dict[str, bool]:
+        """Per system connector: whether every component variable connected to it is a relative quantity."""
+        connected: dict[str, list[bool]] = {}
+        for c in self.system.connections:
+            if c.start_element is None and c.end_element in self.components:
+                own, element, variable = c.start_connector, c.end_element, c.end_connector
+            elif c.end_element is None and c.start_element in self.components:
+                own, element, variable = c.end_connector, c.start_element, c.start_connector
+            else:
+                continue
+            var = self.components[element].variables.get(variable)
+            if var is not None:
+                connected.setdefault(own, []).append(var.relative_quantity)
+        return {name: all(flags) for name, flags in connected.items()}
 
     @property
     def unit_definitions(self) -> dict[str, dict[str, float]]:
@@ -174,14 +192,17 @@ class SspSystem:
         return var, self._unit(unit, where)
 
     def _affine(self, c: SspConnection, where: str) -> Affine:
-        (_, start_unit), (_, end_unit) = (self._end(c.start_element, c.start_connector, where),
-                                          self._end(c.end_element, c.end_connector, where))
+        """``end = factor * conversion(start) + offset`` (SSP 1.0: the unit conversion comes first)."""
+        (start_var, start_unit), (end_var, end_unit) = (self._end(c.start_element, c.start_connector, where),
+                                                        self._end(c.end_element, c.end_connector, where))
         linear = Affine(c.factor, c.offset)
         if start_unit is None or end_unit is None:
             return linear
         if not start_unit.same_dimension(end_unit):
             raise ConfigError(f"{self.path}: {where}: unit mismatch: {start_unit.name} into {end_unit.name}")
-        return linear.then(conversion(start_unit, end_unit))
+        converted = to_si(start_unit, start_var.relative_quantity).then(
+            to_si(end_unit, end_var.relative_quantity).inverse())
+        return converted.then(linear)
 
     def _connections(self):
         inputs: dict[str, list[tuple[str, str, Affine]]] = {}
@@ -220,7 +241,7 @@ class SspSystem:
                         connector = self._unit(self.variables[p.name].unit, parameter_set.where)
                         value = p.value
                         if isinstance(value, float) and given is not None and connector is not None:
-                            value = conversion(given, connector)(value)
+                            value = conversion(given, connector, self.variables[p.name].relative_quantity)(value)
                         values[component][variable] = affine(value) if isinstance(value, float) else value
                 else:
                     raise ConfigError(f"{self.path}: {parameter_set.where}: parameter {p.name!r} names neither "
@@ -238,7 +259,7 @@ class SspSystem:
             raise ConfigError(f"{self.path}: {where}: {component}.{variable} is a {var.causality}, not a parameter")
         value = p.value
         if isinstance(value, float) and p.unit and var.unit and p.unit != var.unit:
-            value = conversion(self._unit(p.unit, where), self._unit(var.unit, where))(value)
+            value = conversion(self._unit(p.unit, where), self._unit(var.unit, where), var.relative_quantity)(value)
         values[component][variable] = value
 
     def links(self) -> list[Link]:
