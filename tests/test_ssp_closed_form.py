@@ -445,7 +445,9 @@ def test_the_reader_reads_units_experiment_types_and_values(tmp_path):
 
 
 def test_the_connections_default_to_the_identity(tmp_path):
-    connections = [connection("command", "amp.command"), connection("amp.torque", "plate.tau", 2.0),
+    connections = [connection("command", "amp.command").replace("<ssd:Connection ", '<ssd:Connection '
+                                                                'suppressUnitConversion="false" '),
+                   connection("amp.torque", "plate.tau", 2.0),
                    connection("plate.pos", "position", offset=-1.5)]
     structure = read_ssp(write_ssp(tmp_path / "c.ssp", ssd(connections=connections)))
     got = [(c.start_element, c.start_connector, c.end_element, c.end_connector, c.factor, c.offset)
@@ -456,6 +458,40 @@ def test_the_connections_default_to_the_identity(tmp_path):
     only_stop = read_ssp(write_ssp(tmp_path / "e.ssp", ssd(experiment='<ssd:DefaultExperiment stopTime="4"/>')))
     assert only_stop.default_experiment == {"stopTime": 4.0}
     assert read_ssp(write_ssp(tmp_path / "n.ssp", ssd(experiment=""))).default_experiment == {}
+
+
+
+BARE = (f'<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription {NAMESPACES} version="1.0">'
+        '<ssd:System><ssd:Connectors><ssd:Connector><!-- no name, kind or namespaced type --><Real unit="m"/>'
+        '</ssd:Connector></ssd:Connectors><ssd:ParameterBindings><ssd:ParameterBinding prefix="amp."/>'
+        '<ssd:ParameterBinding prefix="amp."><ssd:ParameterValues><ssv:ParameterSet version="1.0"><ssv:Parameters>'
+        '<ssv:Parameter><Other/><ssv:Real value="1.5"/></ssv:Parameter>'
+        '<ssv:Parameter name="n"><Integer value="3"/></ssv:Parameter>'
+        '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>'
+        '<ssd:Elements><ssd:Component source="resources/Amp.fmu"/></ssd:Elements>'
+        '<ssd:Connections><ssd:Connection/></ssd:Connections></ssd:System></ssd:SystemStructureDescription>')
+
+
+def test_attributes_left_out_take_their_defaults(tmp_path):
+    """Names, kinds and connectors left out read as empty; a type element counts by its local name in a parameter
+    (any namespace) and only in the ssc namespace on a connector; comments are skipped."""
+    from cosim.plants.ssp.reader import Component, Connection, Connector, Parameter, ParameterSet
+
+    structure = read_ssp(write_ssp(tmp_path / "bare.ssp", BARE))
+    root = structure.root
+    assert (structure.name, root.name, root.path) == ("", "", "")
+    assert root.connectors == (Connector("", "", None, None),)
+    assert root.parameter_sets == (ParameterSet("", "system '', parameter binding (inline)",
+                                                (Parameter("amp.", "Real", 1.5, None),
+                                                 Parameter("amp.n", "Integer", 3, None))),)
+    assert root.components == (Component("", "resources/Amp.fmu", "any", (), ()),)
+    assert root.connections == (Connection(None, "", None, "", 1.0, 0.0),)
+
+
+def test_a_resource_may_have_a_colon_after_its_first_folder(tmp_path):
+    text = ssd(system_bindings=BINDINGS.replace("resources/tuning.ssv", "resources/a:b.ssv"))
+    structure = read_ssp(write_ssp(tmp_path / "colon.ssp", text, {"a:b.ssv": SSV.encode()}))
+    assert [p.name for p in structure.root.parameter_sets[0].parameters] == ["amp.bias", "amp.gain"]
 
 
 def nested_text() -> str:
@@ -497,11 +533,22 @@ REFUSED = [
      r"component drive.plate: a component of type 'application/x-ssp-package' \(cosim runs FMU components, "
      r"application/x-fmu-sharedlibrary\) is not supported"),
     (lambda t: t.replace('endConnector="tau">', 'endConnector="tau"><ssc:IntegerMappingTransformation/>'),
-     r"connection amp.torque -> plate.tau: a IntegerMappingTransformation is not supported"),
+     r"system 'drive', connection amp.torque -> plate.tau: a IntegerMappingTransformation is not supported"),
+    (lambda t: t.replace("<ssd:Elements>", '<ssd:Elements><Loose name="odd"/>'),
+     r"system 'drive', element 'odd': an element of type Loose is not supported"),
+    (lambda t: t.replace("</ssd:Connections>", "</ssd:Connections><ssd:SignalDictionaries/>"),
+     r"system 'drive': a signal dictionary \(ssd:SignalDictionaries\) is not supported"),
+    (lambda t: t.replace('<ssd:ParameterBinding source="resources/tuning.ssv" prefix="amp."/>',
+                         '<ssd:ParameterBinding source="resources/tuning.ssv"><ssd:ParameterMapping/>'
+                         '</ssd:ParameterBinding>'),
+     r"system 'drive', parameter binding resources/tuning.ssv: an SSM parameter mapping \(ssd:ParameterMapping\)"),
     (lambda t: t.replace('startConnector="command" endElement="amp" endConnector="command">',
                          'startConnector="command" endElement="amp" endConnector="command" '
                          'suppressUnitConversion="true">'),
      r"connection \(system\).command -> amp.command: suppressUnitConversion=\"true\" is not supported"),
+    (lambda t: t.replace('startConnector="command" endElement="amp" endConnector="command">',
+                         'startConnector="command" endElement="amp" endConnector="command" '
+                         'suppressUnitConversion="1">'), r"suppressUnitConversion=\"true\" is not supported"),
     (lambda t: t.replace('<ssd:ParameterBinding source="resources/tuning.ssv" prefix="amp."/>',
                          '<ssd:ParameterBinding type="application/x-other" source="resources/tuning.ssv"/>'),
      r"parameter binding resources/tuning.ssv: a parameter binding of type 'application/x-other' is not supported"),

@@ -209,7 +209,7 @@ class _Reader:
             else:
                 raise self.refuse(f"{where}, element {child.get('name')!r}", f"an element of type {tag}")
         connections = tuple(self.connection(c, where) for c in element.findall("ssd:Connections/ssd:Connection", NS))
-        return System(name, path, self.connectors(element, where), tuple(components), tuple(systems), connections,
+        return System(name, path, self.connectors(element), tuple(components), tuple(systems), connections,
                       self.bindings(element, where))
 
     def component(self, element, system: str) -> Component:
@@ -225,9 +225,9 @@ class _Reader:
         source = element.get("source")
         if not source:
             raise ConfigError(f"{self.path}: {where} has no source (the FMU file it runs)")
-        return Component(name, source, implementation, self.connectors(element, where), self.bindings(element, where))
+        return Component(name, source, implementation, self.connectors(element), self.bindings(element, where))
 
-    def connectors(self, element, where: str) -> tuple[Connector, ...]:
+    def connectors(self, element) -> tuple[Connector, ...]:
         result = []
         for c in element.findall("ssd:Connectors/ssd:Connector", NS):
             typed = next((t for t in c if isinstance(t.tag, str) and t.tag.startswith(f"{{{NS['ssc']}}}")
@@ -248,7 +248,7 @@ class _Reader:
         linear = c.find("ssc:LinearTransformation", NS)
         factor = float(linear.get("factor", 1.0)) if linear is not None else 1.0
         offset = float(linear.get("offset", 0.0)) if linear is not None else 0.0
-        if c.get("suppressUnitConversion", "false") == "true":
+        if c.get("suppressUnitConversion") in ("true", "1"):  # xs:boolean
             raise self.refuse(label, "suppressUnitConversion=\"true\"")
         return Connection(start, c.get("startConnector", ""), end, c.get("endConnector", ""), factor, offset)
 
