@@ -412,7 +412,7 @@ def test_a_bare_ssd_beside_its_resources_gives_the_same_system(bench, tmp_path):
 # -- the reader ---------------------------------------------------------------------------------------------
 
 def test_the_reader_reads_units_experiment_types_and_values(tmp_path):
-    values = inline(parameter("n", 7, type_="Integer"), parameter("on", "true", type_="Boolean"),
+    values = inline(parameter("n", 7, "mm", type_="Integer"), parameter("on", "true", type_="Boolean"),
                     parameter("off", "0", type_="Boolean"), parameter("label", "x1", type_="String"),
                     parameter("k", "2.5e-3", "mV", type_="Float64"), prefix="amp.")
     text = ssd(connectors=[connector("count", "input", type_="Int32"), connector("flag", "output", type_="Boolean"),
@@ -722,3 +722,79 @@ def test_a_unit_the_ssd_does_not_define_is_parsed_from_its_symbols(tmp_path):
         SspSystem(write_ssp(tmp_path / "q.ssp", ssd(connectors=bad, connections=[connection("command",
                                                                                              "amp.command")])))
 
+
+
+def test_a_relative_input_connector_an_unconnected_one_and_typed_connectors(tmp_path):
+    connectors = [*SYSTEM_CONNECTORS, connector("heat_delta", "input", "degF"), connector("spare", "input", "degC"),
+                  connector("count", "input", type_="Integer"), connector("plain", "output").replace("<ssc:Real/>", "")]
+    connections = [*CONNECTIONS, connection("heat_delta", "sensor.dT_in")]
+    with SspSystem(write_ssp(tmp_path / "r.ssp", ssd(connectors=connectors, connections=connections))) as system:
+        heat, spare = system.variables["heat_delta"], system.variables["spare"]
+        assert heat.relative_quantity is True and spare.relative_quantity is False
+        ((_, _, into_sensor),) = system.inputs["heat_delta"]
+        assert (into_sensor.gain, into_sensor.offset) == pytest.approx((1.0 / F_PER_K, 0.0), rel=1e-15, abs=0)
+        count, plain = system.variables["count"], system.variables["plain"]
+        assert (count.type, count.fmi_type, plain.type, plain.fmi_type) == ("Integer", "Integer", "Real", "Real")
+        # an input connector that feeds no component: its column is taken and not passed on
+        plant = SystemPlant(system, ["spare", "command"], ["position"], "drive", stand_in)
+        drive(plant, np.array([[1.0, 120.0], [2.0, 120.0]]), 0.0, 0.1)
+        amp = next(s for s in plant._inner.slaves if s.name == "amp")
+        assert amp.received[0][1]["command"] == pytest.approx(0.5 * 0.12 + 0.25, rel=1e-15)
+
+
+def test_a_relative_parameter_connector_keeps_no_offset_and_values_without_unit_or_not_real_pass_as_given(tmp_path):
+    connectors = [*SYSTEM_CONNECTORS, connector("offset_setting", "parameter", "K")]
+    connections = [*CONNECTIONS, connection("offset_setting", "sensor.offset_K")]
+    bindings = inline(parameter("offset_setting", 9.0, "degF"), parameter("gain_setting", 0.25))
+    with SspSystem(write_ssp(tmp_path / "p.ssp", ssd(connectors=connectors, connections=connections,
+                                                     system_bindings=bindings))) as system:
+        assert system.variables["offset_setting"].relative_quantity is True
+        # the component's own inline set comes after the system's: offset_K = 9 degF as a difference, 5 K
+        assert system.parameters["sensor"]["offset_K"] == pytest.approx(5.0, rel=1e-15, abs=0)
+        assert system.parameters["amp"] == {"gain": 3.0 * 0.25 + 0.5}  # no unit given: in the connector's
+    components = ssd().split("<ssd:Elements>")[1].split("</ssd:Elements>")[0].replace(
+        inline(parameter("scale", 250.0, "mV/K"), parameter("offset_K", 9.0, "degF")), "")
+    bindings = inline(parameter("offset_setting", 9.0, "degF"), parameter("gain_setting", 2, type_="Integer"))
+    with SspSystem(write_ssp(tmp_path / "q.ssp", ssd(connectors=connectors, connections=connections,
+                                                     system_bindings=bindings, components=components))) as system:
+        assert system.parameters["sensor"] == {"offset_K": pytest.approx(5.0, rel=1e-15, abs=0)}
+        assert system.parameters["amp"] == {"gain": 2} and isinstance(system.parameters["amp"]["gain"], int)
+
+
+def test_the_place_of_a_unit_cosim_cannot_read_is_named(tmp_path):
+    end = [*SYSTEM_CONNECTORS[:-1], connector("reading", "output", "kQ")]
+    with pytest.raises(ConfigError, match=r"connection sensor.reading -> \(system\).reading: unknown unit symbol"):
+        SspSystem(write_ssp(tmp_path / "a.ssp", ssd(connectors=end)))
+    declared = ssd().replace(connector("reading", "output", "mV"), connector("reading", "output", "kQ"))
+    with pytest.raises(ConfigError, match=r"connection sensor.reading -> amp.feedback: unknown unit symbol 'kQ'"):
+        SspSystem(write_ssp(tmp_path / "b.ssp", declared))
+    given = inline(parameter("gain_setting", 1.0, "furlong"))
+    with pytest.raises(ConfigError, match=r"b2.ssp: system 'drive', parameter binding \(inline\): unknown unit "
+                                          r"symbol 'furlong'"):
+        SspSystem(write_ssp(tmp_path / "b2.ssp", ssd(system_bindings=given)))
+    output = ssd().replace(parameter("scale", 250.0, "mV/K"), parameter("reading", 1.0))
+    with pytest.raises(ConfigError, match=r"c.ssp: component drive.sensor, parameter binding \(inline\): "
+                                          r"sensor.reading is a output, not a parameter"):
+        SspSystem(write_ssp(tmp_path / "c.ssp", output))
+
+
+def test_close_matches_are_the_three_closest_at_a_ratio_of_a_half(bench):
+    with SspSystem(bench) as system:
+        with pytest.raises(VariableError, match=r"Did you mean 'plate.T', 'plate.dT', 'plate.pos'\? `cosim"):
+            system.variable("plate")   # 'temperature' is the fourth at 0.5
+        with pytest.raises(VariableError, match=r"Did you mean 'temperature'\?"):
+            system.variable("temp")    # 0.53
+        with pytest.raises(VariableError, match=r"bench.ssp \(system drive\) has no variable named 'qqq'\. "
+                                                r"`cosim info --ssp"):
+            system.variable("qqq")
+
+
+def test_an_open_system_is_a_fresh_folder_closed_once_or_twice(bench):
+    system = SspSystem(bench)
+    assert system._folder.name.startswith("cosim-ssp-") and system._folder.is_dir()
+    assert (system.run_problems, system.run_warnings) == ([], [])
+    experiment = system.model_description.defaultExperiment
+    assert (experiment.stepSize, experiment.tolerance) == (None, None)
+    system.close()
+    system.close()
+    assert not system._folder.exists()

@@ -298,5 +298,5 @@ class _Reader:
                 value = value in ("true", "1")
             elif kind == "Enumeration":
                 raise self.refuse(f"{where}, parameter {name!r}", "an Enumeration parameter value (by name)")
-            parameters.append(Parameter(name, kind, value, typed.get("unit")))
+            parameters.append(Parameter(name, kind, value, typed.get("unit") if kind == "Real" else None))  # SSV
         return ParameterSet(root.get("name", ""), where, tuple(parameters))

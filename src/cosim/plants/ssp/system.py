@@ -93,7 +93,6 @@ class SspSystem:
         self.components: dict[str, FmuArchive] = {}
         self.run_problems: list[str] = []
         self.run_warnings: list[str] = []
-        self._instances = 0
         try:
             self._open_components()
             self.variables: dict[str, Variable] = self._variables()
