@@ -660,6 +660,8 @@ SYSTEM_ERRORS = [
      r"connection \(system\).amp.bias -> amp.command: system 'drive' has no connector 'amp.bias'"),
     (dict(connections=[*CONNECTIONS, connection("amp.nope", "plate.tau")]),
      r"Amp.fmu has no variable \(connector of component 'amp'\) named 'nope'"),
+    (dict(connections=[*CONNECTIONS, connection("command", "amp.absent")]),
+     r"Amp.fmu has no variable \(connector of component 'amp'\) named 'absent'"),
     (dict(system_bindings=inline(parameter("pump.speed", 1.0))),
      r"system 'drive', parameter binding \(inline\): parameter 'pump.speed' names neither COMPONENT.VARIABLE nor "
      r"a parameter connector of the system"),
