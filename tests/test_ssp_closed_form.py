@@ -50,7 +50,8 @@ def fmu_xml(model: str, variables: list[tuple], units: dict[str, str] | None = N
     """An FMI 2.0 modelDescription: ``variables`` are (name, causality, unit, relative, start, depends_on)."""
     used = {v[2] for v in variables if v[2]}
     bases = {**{n: b for n, b in BASE_UNITS.items() if n in used}, **(units or {})}
-    definitions = "".join(f'<Unit name="{n}"><BaseUnit {b}/></Unit>' for n, b in bases.items())
+    definitions = "".join(f'<Unit name="{n}"><BaseUnit {b}/></Unit>' if b is not None else f'<Unit name="{n}"/>'
+                          for n, b in bases.items())
     scalar, outputs = [], []
     index = {v[0]: k + 1 for k, v in enumerate(variables)}
     for k, (name, causality, unit, relative, start, depends) in enumerate(variables):
@@ -780,10 +781,19 @@ def test_the_place_of_a_unit_cosim_cannot_read_is_named(tmp_path):
         SspSystem(write_ssp(tmp_path / "c.ssp", output))
 
 
+def test_an_fmu_unit_without_a_base_unit_is_read_from_its_symbols_where_a_value_is_bound(tmp_path):
+    amp = [v if v[0] != "bias" else ("bias", "parameter", "Nm", False, 0.0, ()) for v in AMP]
+    path = write_ssp(tmp_path / "nm.ssp", ssd(system_bindings=BINDINGS), {"Amp.fmu": fmu_bytes("Amp", amp, {"Nm": None})})
+    with pytest.raises(ConfigError, match=r"nm.ssp: system 'drive', parameter binding resources/tuning.ssv: unknown "
+                                          r"unit symbol 'Nm'"):
+        SspSystem(path)
+
+
 def test_close_matches_are_the_three_closest_at_a_ratio_of_a_half(bench):
     with SspSystem(bench) as system:
-        with pytest.raises(VariableError, match=r"Did you mean 'plate.T', 'plate.dT', 'plate.pos'\? `cosim"):
-            system.variable("plate")   # 'temperature' is the fourth at 0.5
+        with pytest.raises(VariableError, match=r"Did you mean 'sensor.reading', 'sensor.scale', 'sensor.offset_K'\? "
+                                                r"`cosim"):
+            system.variable("sensor.readi")   # 'reading' is the fourth above 0.5
         with pytest.raises(VariableError, match=r"Did you mean 'temperature'\?"):
             system.variable("temp")    # 0.53
         with pytest.raises(VariableError, match=r"bench.ssp \(system drive\) has no variable named 'qqq'\. "
