@@ -101,8 +101,8 @@ FMUS = {"Amp.fmu": fmu_bytes("Amp", AMP), "Plate.fmu": fmu_bytes("Plate", PLATE)
 LAWS = {"Amp": Archive([v[0] for v in AMP], lambda t, i: {"torque": 3.0 * (i["command"] - i["feedback"]) + t},
                        {"torque": 0.5}),
         "Plate": Archive([v[0] for v in PLATE], lambda t, i: {"pos": 2.0 * i["tau"] + t, "T": 20.0 + 0.1 * i["tau"],
-                                                              "dT": 0.05 * i["tau"] - t}, {"pos": 1.5, "T": 25.0,
-                                                                                             "dT": 0.75}),
+                                                              "dT": 0.05 * i["tau"] - t, "travel": 0.5 * i["tau"]},
+                         {"pos": 1.5, "T": 25.0, "dT": 0.75, "travel": 2.0}),
         "Sensor": Archive([v[0] for v in SENSOR], lambda t, i: {"reading": i["T_in"] - 4.0 * i["dT_in"] + t},
                           {"reading": -2.0})}
 
@@ -810,3 +810,56 @@ def test_an_open_system_is_a_fresh_folder_closed_once_or_twice(bench):
     system.close()
     system.close()
     assert not system._folder.exists()
+
+
+PLANT_FILE = """
+[plant]
+name = "thermal bench"
+[fmu.bench]
+ssp = "bench.ssp"
+[nominal]
+kind = "rotary"
+J_x = 4.36e-4
+J_y = 3.0e-4
+B_x = 9.4e-3
+B_y = 9.1e-3
+K_x = 0.49
+K_y = 0.49
+lead_mm_per_rev = 10.0
+[signals]
+u_x = { fmu = "bench", variable = "command" }
+u_y = { fmu = "bench", variable = "command", gain = 2.0 }
+x = { fmu = "bench", variable = "travel" }
+y = { fmu = "bench", variable = "position", unit = "m" }
+"""
+INCH_M, HOME_M = 0.0254, 0.003
+
+
+def test_a_plant_file_reads_a_relative_system_connector_without_its_units_offset(tmp_path):
+    """An inch counted from a home mark 3 mm out (SI = 0.0254 raw + 0.003): a travel, relative, keeps no offset."""
+    import functools
+
+    from cosim.plants.mapped import MappedPlant
+    from cosim.plants.plantfile import load_plant_file
+
+    plate = fmu_bytes("Plate", [*PLATE, ("travel", "output", "in_home", True, None, ())],
+                      {"in_home": f'm="1" factor="{INCH_M!r}" offset="{HOME_M!r}"'})
+    write_ssp(tmp_path / "bench.ssp", ssd(connectors=[*SYSTEM_CONNECTORS, connector("travel", "output", "in_home")],
+                                          connections=[*CONNECTIONS, connection("plate.travel", "travel")],
+                                          system_bindings=BINDINGS), {"Plate.fmu": plate})
+    (tmp_path / "plant.toml").write_text(PLANT_FILE)
+    with load_plant_file(tmp_path / "plant.toml") as description:
+        assert description.outputs["x"].affine == Affine(INCH_M, 0.0)
+        assert description.inputs["u_x"].affine == Affine(1000.0, 0.0)  # V -> mV
+        plant = MappedPlant(description.fmus, description.inputs, description.outputs, description.connections,
+                            input_names=description.input_names, output_names=description.output_names,
+                            slave_factory=functools.partial(make_instance, stand_in))
+        u_x, u_y = 0.12, -0.04
+        columns = [{"u_x": u_x, "u_y": u_y}.get(name, 0.0) for name in plant.input_names]
+        block = drive(plant, np.array([columns, columns]), 0.0, 0.01)
+        x, y = (block[0, 1 + len(columns) + plant.output_names.index(name)] for name in ("x", "y"))
+        assert x == pytest.approx(INCH_M * 2.0, rel=1e-15, abs=0) and y == pytest.approx(1.5e-3, rel=1e-15, abs=0)
+        amp = next(s for s in plant.slaves[0]._inner.slaves if s.name == "amp")
+        command_mV = 1000.0 * u_x + 2000.0 * u_y   # the two signals summed on the connector
+        assert amp.received[0][1]["command"] == pytest.approx(0.5 * command_mV * 1e-3 + 0.25, rel=1e-14, abs=0)
+        plant.close()
