@@ -9,6 +9,10 @@ for an event (step event). At each event the FMU's discrete states are updated u
 and CVode restarts from the new state. CVode also restarts at every communication point, because the
 held inputs may have jumped there.
 
+A failure of the FMU inside CVode's right-hand side or root function (a bad status, a non-finite
+derivative, Ctrl-C) would be lost in the C callback: the solver keeps it, tells CVode that the call
+failed (unrecoverably: CVode stops at once), and :meth:`Integrator.do_step` raises it.
+
 The relative tolerance is :data:`DEFAULT_TOLERANCE` unless given (``--tolerance``, ``[fmu.NAME]
 tolerance``); the absolute one is the relative one times each state's nominal value.
 """
@@ -16,6 +20,8 @@ tolerance``); the absolute one is the relative one times each state's nominal va
 from __future__ import annotations
 
 import ctypes
+import functools
+import math
 import os
 from typing import Any, Callable
 
@@ -29,6 +35,13 @@ from cosim.fmi.logger import fmi2_logger, fmi3_logger
 DEFAULT_TOLERANCE = 1e-6
 #: Most internal CVode steps in one call (one communication step, or up to an event).
 MAX_SOLVER_STEPS = 100_000
+#: Times closer than this share of themselves (at least this many seconds) are one instant: CVode cannot step
+#: across so short an interval, so a time event that close to a communication point is handled there.
+INSTANT = 1e-13
+
+
+def _one_instant(a_s: float, b_s: float) -> bool:
+    return abs(b_s - a_s) <= INSTANT * max(1.0, abs(a_s), abs(b_s))
 
 
 class _HeldInputs:
@@ -36,6 +49,31 @@ class _HeldInputs:
 
     def apply(self, t_s: float) -> None:
         pass
+
+
+@functools.cache
+def _solver_class():
+    """fmpy's CVode solver whose callbacks keep the FMU's failures (see the module's docstring)."""
+    from fmpy.sundials import CVodeSolver
+
+    class _Solver(CVodeSolver):
+        #: The failure of the FMU in the last callback, raised by :meth:`Integrator.do_step` if CVode fails.
+        failure: BaseException | None = None
+
+        def f(self, t, y, ydot, user_data):
+            return self._kept(super().f, t, y, ydot, user_data)
+
+        def g(self, t, y, gout, user_data):
+            return self._kept(super().g, t, y, gout, user_data)
+
+        def _kept(self, callback, *args) -> int:
+            try:
+                return callback(*args)
+            except BaseException as exc:  # a bad status, a non-finite derivative, Ctrl-C: C would lose it
+                self.failure = exc
+                return -1  # unrecoverable: CVode returns at once
+
+    return _Solver
 
 
 class Integrator:
@@ -51,16 +89,14 @@ class Integrator:
     """
 
     def __init__(self, instance: Any, start_time_s: float, tolerance: float) -> None:
-        from fmpy.sundials import CVodeSolver
-
         self.instance = instance
         self.n_states, self.n_indicators = instance.n_states, instance.n_indicators
         self.next_event_s = instance.next_event_s
-        self.solver = CVodeSolver(nx=self.n_states, nz=self.n_indicators, get_x=instance.get_states,
-                                  set_x=instance.set_states, get_dx=instance.get_derivatives,
-                                  get_z=instance.get_event_indicators, get_nominals=instance.get_nominals,
-                                  set_time=instance.set_time, input=_HeldInputs(), startTime=float(start_time_s),
-                                  relativeTolerance=float(tolerance), maxNumSteps=MAX_SOLVER_STEPS)
+        self.solver = _solver_class()(
+            nx=self.n_states, nz=self.n_indicators, get_x=instance.get_states, set_x=instance.set_states,
+            get_dx=instance.get_derivatives, get_z=instance.get_event_indicators, get_nominals=instance.get_nominals,
+            set_time=instance.set_time, input=_HeldInputs(), startTime=float(start_time_s),
+            relativeTolerance=float(tolerance), maxNumSteps=MAX_SOLVER_STEPS)
         #: Events handled since the start: (time events, state events, step events).
         self.events = [0, 0, 0]
 
@@ -75,15 +111,14 @@ class Integrator:
             target_s = end_s
             if self.next_event_s is not None and self.next_event_s < end_s:
                 target_s = max(self.next_event_s, time_s)
-            try:
-                state_event, _, time_s = solver.step(time_s, target_s)
-            except RuntimeError as exc:
-                instance.note_failure(3)
-                raise FmuFailure(f"{instance.where}: CVode failed between t = {t_s:.9g} s and {end_s:.9g} s: {exc}. "
-                                 "A looser --tolerance or a smaller --step may help.", t_s) from None
+            integrated = not _one_instant(time_s, target_s)
+            if integrated:
+                state_event, time_s = self._integrate(t_s, time_s, target_s, end_s)
+            else:  # a time event at this instant: no interval to integrate
+                state_event, time_s = False, target_s
             instance.set_time(time_s)  # the solver has set the state at time_s
             time_event = self.next_event_s is not None and time_s >= self.next_event_s
-            step_event = instance.completed_integrator_step(time_s)
+            step_event = integrated and instance.completed_integrator_step(time_s)
             if state_event or time_event or step_event:
                 self.events[0 if time_event else 1 if state_event else 2] += 1
                 instance.enter_event_mode()
@@ -92,9 +127,23 @@ class Integrator:
                 instance.enter_continuous_time_mode()
                 if restart or state_event or time_event:
                     solver.reset(time_s)
-            if time_s >= end_s:
+            if time_s >= end_s or _one_instant(time_s, end_s):
                 break
         instance.t_s = end_s
+
+    def _integrate(self, t_s: float, time_s: float, target_s: float, end_s: float) -> tuple[bool, float]:
+        """CVode from ``time_s`` to ``target_s`` or the first root before it: (state event, time reached)."""
+        solver, instance = self.solver, self.instance
+        solver.failure = None
+        try:
+            state_event, _, reached_s = solver.step(time_s, target_s)
+        except RuntimeError as exc:
+            if solver.failure is not None:  # the FMU's own failure, which made CVode fail
+                raise solver.failure from None
+            instance.note_failure(3)
+            raise FmuFailure(f"{instance.where}: CVode failed between t = {t_s:.9g} s and {end_s:.9g} s: {exc}. "
+                             "A looser --tolerance or a smaller --step may help.", t_s) from None
+        return state_event, reached_s
 
 
 class _ModelExchange:
@@ -177,7 +226,10 @@ class _ModelExchange:
         if code:
             self.status(code, function, self.t_s)
 
+    _time_s = 0.0
+
     def set_time(self, t_s: float) -> None:
+        self._time_s = t_s  # the time of the state CVode evaluates (for messages)
         self._call("set_time", t_s)
 
     def set_states(self, x, n: int) -> None:
@@ -188,6 +240,12 @@ class _ModelExchange:
 
     def get_derivatives(self, dx, n: int) -> None:
         self._call("get_derivatives", dx, n)
+        for k in range(n):
+            if not math.isfinite(dx[k]):
+                name = self.archive.model_description.derivatives[k].variable.name
+                self.note_failure(3)
+                raise FmuFailure(f"{self.where}: the derivative {name!r} is {dx[k]} at t = {self._time_s:.9g} s; "
+                                 "check the model's parameters and inputs before that time", self.t_s)
 
     def get_event_indicators(self, z, n: int) -> None:
         self._call("get_event_indicators", z, n)

@@ -1,0 +1,332 @@
+"""The Model Exchange driver against closed forms, and its failures with their messages.
+
+* An FMI 3.0 first-order lag (tests/vendor_models/decay3.py, ``dx/dt = u - k x``) with the held input jumping:
+  x against ``u / k + (x - u / k) exp(-k h)`` step by step, within a few times the relative tolerance, tighter
+  as the tolerance is; time events (on and off the communication grid) where x jumps, state events where x
+  crosses a level, counted as the closed form counts them.
+* Failures inside CVode's callbacks reach the user as the FMU's own failure: a NaN derivative (FMI 3.0), an
+  fmi2Error of fmi2SetContinuousStates (the oscillator of fmus/oscillator driven to overflow); an event that
+  asks to end the simulation; an event iteration that never settles.
+* The FMI calls that set the run up carry the tolerance, the start and the stop time (checked on the calls).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.errors import FmuFailure, FmuTerminated
+from cosim.fmi import FmuArchive, FmuSlave
+from cosim.fmi.build import build_fmu
+from cosim.fmi.model_exchange import DEFAULT_TOLERANCE, Fmi2ModelExchange, Fmi3ModelExchange
+
+pytest.importorskip("pythonfmu3")
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP_S = 0.01
+K_PER_S = 3.0
+
+
+@pytest.fixture(scope="module")
+def decay(tmp_path_factory) -> Path:
+    from vendor_models.build import build_model3
+
+    return build_model3("decay3.py", tmp_path_factory.mktemp("decay3"))
+
+
+@pytest.fixture(scope="module")
+def oscillator(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("oscillator_me")
+    return build_fmu(ROOT / "fmus" / "oscillator", folder / "oscillator-me.fmu", model_exchange=True)
+
+
+class Run:
+    """The outputs at t = 0, h, 2h, ... of an ME FMU with ``inputs`` held over each step, and what stopped it."""
+
+    def __init__(self, fmu: Path, parameters: dict, inputs: dict[str, np.ndarray], outputs: list[str], n: int,
+                 tolerance: float | None = None, step_s: float = STEP_S) -> None:
+        names = list(inputs)
+        self.error: Exception | None = None
+        self.block = np.full((n + 1, len(names) + len(outputs)), np.nan)
+        for column, name in enumerate(names):
+            self.block[:, column] = np.append(inputs[name], inputs[name][-1])
+        with FmuArchive(fmu, interface="me", tolerance=tolerance) as archive:
+            slave = FmuSlave(archive, inputs=names, outputs=outputs)
+            slave.start(0.0, None, parameters)
+            slave.bind(self.block, 0, len(names))
+            slave.read_outputs(0)
+            self.steps = 0
+            try:
+                for k in range(n):
+                    slave.write_inputs(k)
+                    slave.do_step(k * step_s, step_s)
+                    slave.read_outputs(k + 1)
+                    self.steps = k + 1
+            except (FmuFailure, FmuTerminated) as exc:
+                self.error = exc
+            self.events = list(slave._instance.integrator.events)
+            slave.close()
+        self.outputs = {name: self.block[:, len(names) + j] for j, name in enumerate(outputs)}
+
+
+def lag_closed_form(u: np.ndarray, x0: float, event_times: list[float] = (), jump: float = 0.0,
+                    step_s: float = STEP_S) -> tuple[np.ndarray, list[int]]:
+    """x at every communication point of dx/dt = u - K x with u held over each step, x jumping by ``jump`` at
+    each of ``event_times``; and the number of events handled by each point. An event at a communication point
+    belongs to the step that ends there (the FMU's output there is after the jump)."""
+    x, out, counts, pending = x0, [x0], [0], list(event_times)
+    for n, un in enumerate(u):
+        start_s, end_s = n * step_s, n * step_s + step_s  # as the master and the driver compute them
+        at_s = start_s
+        while pending and pending[0] <= end_s:
+            te = pending.pop(0)
+            x = un / K_PER_S + (x - un / K_PER_S) * math.exp(-K_PER_S * (te - at_s)) + jump
+            at_s = te
+        x = un / K_PER_S + (x - un / K_PER_S) * math.exp(-K_PER_S * (end_s - at_s))
+        out.append(x)
+        counts.append(len(event_times) - len(pending))
+    return np.array(out), counts
+
+
+def held_steps(n: int, every: int = 20) -> np.ndarray:
+    """An input that jumps every ``every`` steps (the held input changes at communication points)."""
+    return np.resize(np.repeat([1.0, -0.5, 2.0, 0.0], every), n)
+
+
+@pytest.mark.parametrize("tolerance", [1e-6, 1e-9])
+def test_a_first_order_lag_follows_its_closed_form_through_input_jumps(decay, tolerance):
+    u = held_steps(80)
+    run = Run(decay, {"k": K_PER_S}, {"u": u}, ["x"], 80, tolerance=tolerance)
+    expected, _ = lag_closed_form(u, 1.0)
+    error = np.max(np.abs(run.outputs["x"] - expected))
+    assert run.error is None and run.events == [0, 0, 0]
+    assert error <= 20 * tolerance  # x is of order 1; measured: 5 (1e-6) and 9 (1e-9) times the tolerance
+    assert error >= 0.01 * tolerance  # CVode integrated at that tolerance, not at a far tighter one
+
+
+def test_the_default_tolerance_is_used_when_none_is_given(decay):
+    u = held_steps(60)
+    expected, _ = lag_closed_form(u, 1.0)
+    errors = {tol: np.max(np.abs(Run(decay, {"k": K_PER_S}, {"u": u}, ["x"], 60, tolerance=tol).outputs["x"]
+                                 - expected)) for tol in (None, DEFAULT_TOLERANCE, 1e-4)}
+    assert DEFAULT_TOLERANCE == 1e-6
+    assert errors[None] == errors[DEFAULT_TOLERANCE]  # the same integration
+    assert errors[1e-4] > 10 * errors[None]
+
+
+def test_a_held_input_that_changes_restarts_the_solver_and_one_that_does_not_leaves_it(decay):
+    with FmuArchive(decay, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
+        slave.start(0.0, None, {"k": K_PER_S})
+        block = np.zeros((4, 2))
+        block[:, 0] = [1.0, 1.0, 2.0, 2.0]
+        slave.bind(block, 0, 1)
+        instance = slave._instance
+        assert instance.inputs_changed  # a new start: the solver starts from the initial state
+        seen = []
+        for k in range(3):
+            slave.write_inputs(k)
+            seen.append(instance.inputs_changed)
+            slave.do_step(k * STEP_S, STEP_S)
+            assert not instance.inputs_changed
+        assert seen == [True, False, True]
+        slave.set_value("u", 2.0)  # a value set between steps (a manipulator's) counts as a change too
+        assert instance.inputs_changed
+        slave.close()
+
+
+@pytest.mark.parametrize("period_s", [0.0737, 0.1, 0.15])
+def test_time_events_jump_the_state_at_their_closed_form_times(decay, period_s):
+    """0.0737 s lies between communication points. 0.1 s and 0.15 s lie on them as far as rounding lets them:
+    0.2, 0.4 and 0.5 equal the ends of their steps (0.19 + 0.01 ...), 0.1 and 0.3 lie one rounding unit after
+    them, and 0.15 one before (0.14 + 0.01 = 0.15000000000000002, a step CVode cannot take); the input jumps
+    at the same points, so CVode restarts there too."""
+    n, jump = 60, 0.25
+    u = held_steps(n, every=10)
+    run = Run(decay, {"k": K_PER_S, "period": period_s, "jump": jump}, {"u": u}, ["x", "time_events"], n,
+              tolerance=1e-9)
+    times = [period_s * j for j in range(1, 20)]
+    expected, counts = lag_closed_form(u, 1.0, times, jump)
+    assert run.error is None
+    assert np.max(np.abs(run.outputs["x"] - expected)) < 1e-7
+    assert list(run.outputs["time_events"]) == counts
+    assert run.events == [counts[-1], 0, 0]
+
+
+def test_a_state_event_is_found_where_the_closed_form_crosses_the_level(decay):
+    n, level = 60, 0.5
+    u = np.zeros(n)
+    run = Run(decay, {"k": K_PER_S, "level": level}, {"u": u}, ["x", "crossings"], n, tolerance=1e-9)
+    crossing_s = math.log(1.0 / level) / K_PER_S  # x = exp(-K t) = level
+    t = np.arange(n + 1) * STEP_S
+    assert run.events == [0, 1, 0]
+    assert list(run.outputs["crossings"]) == list((t >= crossing_s).astype(float))
+    expected, _ = lag_closed_form(u, 1.0)
+    assert np.max(np.abs(run.outputs["x"] - expected)) < 1e-7  # the restart at the event kept the state
+
+
+def test_time_and_state_events_together_are_counted_apart(decay):
+    """x decays from 1 through the level 0.6, jumps back above it at each time event, and falls through again."""
+    n, period_s, jump, level = 60, 0.15, 0.3, 0.6
+    u = np.zeros(n)
+    run = Run(decay, {"k": K_PER_S, "period": period_s, "jump": jump, "level": level}, {"u": u},
+              ["x", "time_events", "crossings"], n, tolerance=1e-9)
+    times = [period_s * j for j in range(1, 5)]
+    expected, counts = lag_closed_form(u, 1.0, times, jump)
+    # crossings in closed form: x(t) on a fine grid between the events, each fall through the level
+    fine_t = np.linspace(0.0, n * STEP_S, 60001)
+    x = np.ones_like(fine_t)
+    for j, t in enumerate(fine_t):
+        before = [te for te in times if te <= t]
+        start, x0 = 0.0, 1.0
+        for te in before:
+            x0, start = x0 * math.exp(-K_PER_S * (te - start)) + jump, te
+        x[j] = x0 * math.exp(-K_PER_S * (t - start))
+    falls = int(np.sum((x[:-1] >= level) & (x[1:] < level)))  # the jumps up are time events, no crossings
+    assert falls == 3
+    assert np.max(np.abs(run.outputs["x"] - expected)) < 1e-7
+    assert run.events == [counts[-1], falls, 0]
+    assert run.outputs["crossings"][-1] == falls and run.outputs["time_events"][-1] == counts[-1]
+
+
+def test_a_nan_derivative_stops_the_run_with_its_name_and_time(decay):
+    fault_s = 0.2345
+    u = np.zeros(50)
+    run = Run(decay, {"k": K_PER_S, "fault": 1, "fault_time": fault_s}, {"u": u}, ["x"], 50)
+    assert isinstance(run.error, FmuFailure)
+    message = str(run.error)
+    assert "the derivative 'der_x' is nan at t = " in message
+    assert float(message.split(" at t = ")[1].split(" s")[0]) >= fault_s  # where CVode evaluated it
+    # CVode may look past the communication point it integrates to; every step before the fault was kept
+    assert 0.2 - 1e-12 <= run.steps * STEP_S <= fault_s and run.error.last_time_s == pytest.approx(run.steps * STEP_S)
+    expected, _ = lag_closed_form(u, 1.0)
+    kept = run.steps + 1
+    np.testing.assert_allclose(run.outputs["x"][:kept], expected[:kept], rtol=0, atol=1e-5)
+
+
+def test_an_fmi2_error_inside_the_solver_is_the_fmus_own_error(oscillator):
+    """A drive of 1e308 overflows the state: the oscillator's fmi2SetContinuousStates refuses it (fmi2Error),
+    and the run reports that call and the FMU's message, not a convergence failure of CVode."""
+    run = Run(oscillator, {}, {"f": np.full(20, 1e308)}, ["x"], 20)
+    assert isinstance(run.error, FmuFailure) and run.steps == 0
+    message = str(run.error)
+    assert "fmi2SetContinuousStates returned fmi2Error" in message
+    assert "fmi2SetContinuousStates: state 0 is" in message  # the FMU's log
+    assert "CVode failed" not in message
+
+
+def test_an_event_that_asks_to_end_the_simulation_keeps_the_steps_before_it(decay):
+    fault_s = 0.2345
+    u = np.zeros(50)
+    run = Run(decay, {"k": K_PER_S, "fault": 3, "fault_time": fault_s}, {"u": u}, ["x"], 50, tolerance=1e-9)
+    assert isinstance(run.error, FmuTerminated)
+    assert f"asked to end the simulation at an event at t = {fault_s:.9g} s (terminateSimulation = true)" \
+        in str(run.error)
+    assert run.steps == 23 and run.events == [1, 0, 0]  # the event lies in the step from 0.23 to 0.24
+    assert run.error.last_time_s == pytest.approx(0.23, rel=1e-12, abs=0)
+    expected, _ = lag_closed_form(u, 1.0)
+    np.testing.assert_allclose(run.outputs["x"][:24], expected[:24], rtol=0, atol=1e-7)
+
+
+def test_an_event_iteration_that_never_settles_is_a_failure(decay):
+    fault_s = 0.2345
+    run = Run(decay, {"k": K_PER_S, "fault": 4, "fault_time": fault_s}, {"u": np.zeros(50)}, ["x"], 50)
+    assert isinstance(run.error, FmuFailure) and run.steps == 23
+    assert str(run.error).startswith(f"Decay3.fmu (Decay3): the event iteration at t = {fault_s:.9g} s did not "
+                                     "settle in 10000 updates of the discrete states")
+    assert run.error.last_time_s == pytest.approx(0.23, rel=1e-12, abs=0)
+
+
+def test_the_compiled_loop_refuses_model_exchange(decay):
+    with FmuArchive(decay, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
+        slave.start(0.0, None, {})
+        assert slave._instance.supports_compiled_loop is False
+        with pytest.raises(FmuFailure, match="the compiled loop steps Co-Simulation FMUs only"):
+            slave._instance.native_functions()
+        slave.close()
+
+
+class CallSpy:
+    """Wraps one C function of an instance, keeping the arguments of each call."""
+
+    def __init__(self, function) -> None:
+        self.function, self.calls = function, []
+
+    def __call__(self, *args):
+        self.calls.append(args)
+        return self.function(*args)
+
+
+def spy_on(monkeypatch, cls, names: list[str]) -> dict[str, CallSpy]:
+    """Spies on ``names`` of every instance of ``cls`` from its instantiation on."""
+    spies: dict[str, CallSpy] = {}
+    original = cls.instantiate
+
+    def instantiate(self) -> None:
+        for name in names:
+            spies[name] = self.f[name] = CallSpy(self.f[name])
+        original(self)
+
+    monkeypatch.setattr(cls, "instantiate", instantiate)
+    return spies
+
+
+@pytest.mark.parametrize("stop_s", [None, 0.5])
+def test_fmi2_setup_experiment_gets_the_tolerance_and_the_times(oscillator, monkeypatch, stop_s):
+    spies = spy_on(monkeypatch, Fmi2ModelExchange, ["fmi2SetupExperiment"])
+    with FmuArchive(oscillator, interface="me", tolerance=1e-7) as archive:
+        slave = FmuSlave(archive, inputs=["f"], outputs=["x"])
+        slave.start(0.25, stop_s, {})
+        _, tolerance_defined, tolerance, start, stop_defined, stop = spies["fmi2SetupExperiment"].calls[0]
+        slave.close()
+    assert (tolerance_defined, tolerance, start) == (1, 1e-7, 0.25)
+    assert (stop_defined, stop) == ((0, 0.0) if stop_s is None else (1, stop_s))
+
+
+def test_fmi2_instantiation_asks_for_model_exchange_with_the_fmus_guid_and_resources(oscillator, monkeypatch):
+    from fmpy.fmi2 import fmi2ModelExchange
+
+    captured = {}
+    with FmuArchive(oscillator, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["f"], outputs=["x"])
+        original = Fmi2ModelExchange.instantiate
+
+        def instantiate(self):
+            real = self._library.fmi2Instantiate
+
+            def recorded(*args):
+                captured["args"] = args
+                return real(*args)
+
+            self._library.fmi2Instantiate = recorded
+            original(self)
+
+        monkeypatch.setattr(Fmi2ModelExchange, "instantiate", instantiate)
+        slave.start(0.0, None, {})
+        name, kind, guid, resources, _, visible, logging_on = captured["args"]
+        assert kind == fmi2ModelExchange and guid == archive.guid.encode() and visible == 0
+        assert resources.decode() == (archive.unzip_dir() / "resources").as_uri()
+        assert name == slave._instance.instance_name.encode() and logging_on == int(slave._instance.messages.debug)
+        slave.close()
+
+
+@pytest.mark.parametrize("stop_s", [None, 0.5])
+def test_fmi3_initialisation_and_instantiation_get_the_tolerance_the_times_and_the_resources(decay, monkeypatch,
+                                                                                              stop_s):
+    spies = spy_on(monkeypatch, Fmi3ModelExchange, ["fmi3EnterInitializationMode", "fmi3InstantiateModelExchange"])
+    with FmuArchive(decay, interface="me", tolerance=1e-7) as archive:
+        slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
+        slave.start(0.25, stop_s, {"k": K_PER_S})
+        _, tolerance_defined, tolerance, start, stop_defined, stop = spies["fmi3EnterInitializationMode"].calls[0]
+        name, token, resources, visible, logging_on, _, logger = spies["fmi3InstantiateModelExchange"].calls[0]
+        assert resources.decode() == str(archive.unzip_dir() / "resources") + os.sep
+        assert (name, token) == (slave._instance.instance_name.encode(), archive.guid.encode())
+        assert visible is False and logging_on == slave._instance.messages.debug and logger
+        slave.close()
+    assert (tolerance_defined, tolerance, start) == (True, 1e-7, 0.25)
+    assert (stop_defined, stop) == ((False, 0.0) if stop_s is None else (True, stop_s))
