@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,7 @@ class Run:
             except (FmuFailure, FmuTerminated) as exc:
                 self.error = exc
             self.events = list(slave._instance.integrator.events)
+            self.worst_status = slave._instance.worst_status  # 2: discard or terminate; 3: error
             slave.close()
         self.outputs = {name: self.block[:, len(names) + j] for j, name in enumerate(outputs)}
 
@@ -199,7 +201,7 @@ def test_a_nan_derivative_stops_the_run_with_its_name_and_time(decay):
     run = Run(decay, {"k": K_PER_S, "fault": 1, "fault_time": fault_s}, {"u": u}, ["x"], 50)
     assert isinstance(run.error, FmuFailure)
     message = str(run.error)
-    assert "the derivative 'der_x' is nan at t = " in message
+    assert "the derivative 'der_x' is nan at t = " in message and run.worst_status == 3
     assert float(message.split(" at t = ")[1].split(" s")[0]) >= fault_s  # where CVode evaluated it
     # CVode may look past the communication point it integrates to; every step before the fault was kept
     assert 0.2 - 1e-12 <= run.steps * STEP_S <= fault_s and run.error.last_time_s == pytest.approx(run.steps * STEP_S)
@@ -212,7 +214,7 @@ def test_an_fmi2_error_inside_the_solver_is_the_fmus_own_error(oscillator):
     """A drive of 1e308 overflows the state: the oscillator's fmi2SetContinuousStates refuses it (fmi2Error),
     and the run reports that call and the FMU's message, not a convergence failure of CVode."""
     run = Run(oscillator, {}, {"f": np.full(20, 1e308)}, ["x"], 20)
-    assert isinstance(run.error, FmuFailure) and run.steps == 0
+    assert isinstance(run.error, FmuFailure) and run.steps == 0 and run.worst_status == 3
     message = str(run.error)
     assert "fmi2SetContinuousStates returned fmi2Error" in message
     assert "fmi2SetContinuousStates: state 0 is" in message  # the FMU's log
@@ -223,7 +225,7 @@ def test_an_event_that_asks_to_end_the_simulation_keeps_the_steps_before_it(deca
     fault_s = 0.2345
     u = np.zeros(50)
     run = Run(decay, {"k": K_PER_S, "fault": 3, "fault_time": fault_s}, {"u": u}, ["x"], 50, tolerance=1e-9)
-    assert isinstance(run.error, FmuTerminated)
+    assert isinstance(run.error, FmuTerminated) and run.worst_status == 2
     assert f"asked to end the simulation at an event at t = {fault_s:.9g} s (terminateSimulation = true)" \
         in str(run.error)
     assert run.steps == 23 and run.events == [1, 0, 0]  # the event lies in the step from 0.23 to 0.24
@@ -330,3 +332,192 @@ def test_fmi3_initialisation_and_instantiation_get_the_tolerance_the_times_and_t
         slave.close()
     assert (tolerance_defined, tolerance, start) == (True, 1e-7, 0.25)
     assert (stop_defined, stop) == ((False, 0.0) if stop_s is None else (True, stop_s))
+
+
+# -- FMI 2.0 event flags: the oscillator's real calls, with what they report changed by the test -------------------
+class Doctored:
+    """The FMI 2.0 oscillator with the event flags of fmi2NewDiscreteStates and fmi2CompletedIntegratorStep set
+    by the test after the FMU's own call (``updates(k, t)`` and ``completed(k, t)`` give the flags of call k)."""
+
+    def __init__(self, monkeypatch, updates=None, completed=None) -> None:
+        self.update_times: list[float] = []
+        self.completed_times: list[float] = []
+        self.resets: list[float] = []
+        original, doctor = Fmi2ModelExchange.instantiate, self
+
+        def instantiate(instance) -> None:
+            original(instance)
+            real_update, real_completed = instance.f["fmi2NewDiscreteStates"], instance.f["fmi2CompletedIntegratorStep"]
+
+            def update(component, info):
+                code = real_update(component, info)
+                if updates is not None:
+                    for name, value in updates(len(doctor.update_times), instance._time_s).items():
+                        setattr(instance._event_info, name, value)
+                doctor.update_times.append(instance._time_s)
+                return code
+
+            def complete(component, no_prior, enter, terminate):
+                code = real_completed(component, no_prior, enter, terminate)
+                if completed is not None:
+                    flags = completed(len(doctor.completed_times), instance._time_s)
+                    instance._completed[0].value, instance._completed[1].value = flags
+                doctor.completed_times.append(instance._time_s)
+                return code
+
+            instance.f["fmi2NewDiscreteStates"], instance.f["fmi2CompletedIntegratorStep"] = update, complete
+
+        monkeypatch.setattr(Fmi2ModelExchange, "instantiate", instantiate)
+
+    def run(self, fmu: Path, n: int, step_s: float = STEP_S, tolerance: float = 1e-9):
+        """x of the undriven oscillator (omega 2 pi, x0 1, v0 0) at every point, the events, and any failure."""
+        block = np.zeros((n + 1, 3))
+        error = None
+        with FmuArchive(fmu, interface="me", tolerance=tolerance) as archive:
+            slave = FmuSlave(archive, inputs=["f"], outputs=["x", "crossings"])
+            slave.start(0.0, None, {"omega": 2 * math.pi, "x0": 1.0, "v0": 0.0})
+            solver = slave._instance.integrator.solver
+            reset = solver.reset
+
+            def counted_reset(time_s):
+                self.resets.append(time_s)
+                reset(time_s)
+
+            solver.reset = counted_reset
+            slave.bind(block, 0, 1)
+            slave.read_outputs(0)
+            try:
+                for k in range(n):
+                    slave.write_inputs(k)
+                    slave.do_step(k * step_s, step_s)
+                    slave.read_outputs(k + 1)
+            except (FmuFailure, FmuTerminated) as exc:
+                error = exc
+            events = list(slave._instance.integrator.events)
+            slave.close()
+        return block[:, 1], events, error
+
+
+def cosine(n: int, step_s: float = STEP_S) -> np.ndarray:
+    return np.cos(2 * math.pi * np.arange(n + 1) * step_s)
+
+
+def test_an_fmi2_time_event_stops_the_solver_at_its_time_and_the_next_is_taken_from_it(oscillator, monkeypatch):
+    """The first update announces an event at 0.0505 s, that one at 0.1234 s, that one none."""
+    times = {0: 0.0505, 1: 0.1234}
+
+    def updates(k, t):
+        return {"nextEventTimeDefined": int(k in times), "nextEventTime": times.get(k, 0.0)}
+
+    doctor = Doctored(monkeypatch, updates=updates)
+    x, events, error = doctor.run(oscillator, 20)
+    assert error is None and events == [2, 0, 0]
+    assert doctor.update_times == [0.0, 0.0505, 0.1234]  # the initial iteration, then at each event exactly
+    np.testing.assert_allclose(x, cosine(20), rtol=0, atol=1e-7)
+
+
+def test_an_fmi2_event_iteration_repeats_while_the_fmu_needs_more(oscillator, monkeypatch):
+    def updates(k, t):
+        return {"newDiscreteStatesNeeded": int(1 <= k <= 3), "nextEventTimeDefined": int(k == 0),
+                "nextEventTime": 0.0505}
+
+    doctor = Doctored(monkeypatch, updates=updates)
+    _, events, error = doctor.run(oscillator, 10)
+    assert error is None and events == [1, 0, 0]
+    assert doctor.update_times == [0.0] + [0.0505] * 4  # three more after the first at the event
+
+
+def test_an_fmi2_update_that_asks_to_end_the_simulation(oscillator, monkeypatch):
+    def updates(k, t):
+        return {"terminateSimulation": int(k == 1), "nextEventTimeDefined": int(k == 0), "nextEventTime": 0.0505}
+
+    x, events, error = Doctored(monkeypatch, updates=updates).run(oscillator, 10)
+    assert isinstance(error, FmuTerminated) and events == [1, 0, 0]
+    assert "asked to end the simulation at an event at t = 0.0505 s" in str(error)
+    assert error.last_time_s == pytest.approx(0.05, rel=1e-12, abs=0)
+    np.testing.assert_allclose(x[:6], cosine(5), rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("flag", [None, "nominalsOfContinuousStatesChanged", "valuesOfContinuousStatesChanged"])
+def test_fmi2_step_events_restart_the_solver_only_when_the_states_or_their_nominals_changed(oscillator,
+                                                                                           monkeypatch, flag):
+    """completedIntegratorStep asks for an event at its calls 2, 7 and 15 (one per communication step here)."""
+    asking = (2, 7, 15)
+
+    def updates(k, t):
+        return {} if flag is None or k == 0 else {flag: 1}
+
+    doctor = Doctored(monkeypatch, updates=updates, completed=lambda k, t: (int(k in asking), 0))
+    x, events, error = doctor.run(oscillator, 20)  # x = cos(2 pi t) > 0 until 0.25 s: no state event
+    assert error is None and events == [0, 0, 3]
+    event_times = doctor.update_times[1:]
+    assert event_times == [doctor.completed_times[k] for k in asking]
+    assert doctor.resets == [0.0] + ([] if flag is None else event_times)  # the first at the start's new inputs
+    np.testing.assert_allclose(x, cosine(20), rtol=0, atol=1e-7)
+
+
+def test_an_fmi2_integrator_step_that_asks_to_end_the_simulation(oscillator, monkeypatch):
+    doctor = Doctored(monkeypatch, completed=lambda k, t: (0, int(t >= 0.0305)))
+    x, events, error = doctor.run(oscillator, 10)
+    assert isinstance(error, FmuTerminated)
+    assert "(fmi2CompletedIntegratorStep: terminateSimulation)" in str(error)
+    assert f"asked to end the simulation at t = {doctor.completed_times[-1]:.9g} s" in str(error)
+    assert 0.0305 <= doctor.completed_times[-1] and error.last_time_s == pytest.approx(0.03, rel=1e-12, abs=0)
+
+
+def long_step(fmu: Path, step_s: float) -> tuple[np.ndarray, bool, FmuFailure | None]:
+    """The oscillator driven about x = 3 from x = 2 at rest (x = 3 - cos(2 pi t), never crossing 0: no state
+    event splits the step), one step of ``step_s`` at a tolerance of 1e-9: (x, v) at its end, whether the
+    instance counts as failed, and the failure."""
+    omega = 2 * math.pi
+    with FmuArchive(fmu, interface="me", tolerance=1e-9) as archive:
+        slave = FmuSlave(archive, inputs=["f"], outputs=["x", "v"])
+        slave.start(0.0, None, {"omega": omega, "x0": 2.0, "v0": 0.0})
+        block = np.full((2, 3), 3 * omega**2)
+        slave.bind(block, 0, 1)
+        slave.write_inputs(0)
+        error = None
+        try:
+            slave.do_step(0.0, step_s)
+            slave.read_outputs(1)
+        except FmuFailure as exc:
+            error = exc
+        failed = slave.failed
+        slave.close()
+    return block[1, 1:], failed, error
+
+
+def test_one_long_communication_step_takes_as_many_solver_steps_as_it_needs(oscillator):
+    """Five periods in one step at 1e-9 take more than CVode's default of 500 internal steps."""
+    (x, v), failed, error = long_step(oscillator, 5.25)
+    omega = 2 * math.pi
+    assert error is None and not failed
+    assert x == pytest.approx(3 - math.cos(omega * 5.25), rel=0, abs=1e-6)  # measured 1.5e-7
+    assert v == pytest.approx(omega * math.sin(omega * 5.25), rel=0, abs=1e-5)
+
+
+def test_a_cvode_failure_names_the_step_and_what_may_help(oscillator, monkeypatch):
+    import cosim.fmi.model_exchange as model_exchange
+
+    monkeypatch.setattr(model_exchange, "MAX_SOLVER_STEPS", 50)
+    _, failed, error = long_step(oscillator, 5.25)
+    message = str(error)
+    assert message.startswith("oscillator-me.fmu (oscillator): CVode failed between t = 0 s and 5.25 s: CVode error")
+    assert message.endswith("A looser --tolerance or a smaller --step may help.")
+    assert error.last_time_s == 0.0 and failed  # an error status: the instance may not be terminated
+
+
+def test_an_fmu_whose_guid_does_not_match_is_refused_with_its_message(oscillator, tmp_path):
+    from vendor_models.build import edited_copy
+
+    wrong = edited_copy(oscillator, tmp_path / "wrong_guid.fmu",
+                        lambda xml: re.sub(r'guid="[^"]*"', 'guid="{00000000-0000-0000-0000-000000000000}"', xml))
+    with FmuArchive(wrong, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["f"], outputs=["x"])
+        with pytest.raises(FmuFailure) as info:
+            slave.start(0.0, None, {})
+        slave.close()
+    message = str(info.value)
+    assert message.startswith("wrong_guid.fmu refused to instantiate for Model Exchange (fmi2Instantiate returned "
+                              "NULL).")
+    assert "does not match the FMU's GUID" in message  # the FMU's own log, kept
