@@ -493,3 +493,37 @@ def test_the_controller_period_accepts_rounding_but_not_more():
     assert controller_period_steps(3e-3 * (1 + 5e-10), 1e-3) == 3
     with pytest.raises(ConfigError, match="whole multiple"):
         controller_period_steps(3e-3 * (1 + 2e-9), 1e-3)
+
+
+class FiniteOnlyArc(Arc):
+    """An arc whose contour error refuses positions that are not finite (as a path built of segments may)."""
+
+    def contour_error_m(self, x_m, y_m):
+        if not (np.isfinite(x_m).all() and np.isfinite(y_m).all()):
+            raise ValueError("the contour error of a position that is not finite")
+        return super().contour_error_m(x_m, y_m)
+
+
+def test_the_contour_error_of_a_row_with_one_nan_coordinate_is_nan_and_never_computed():
+    """Row 11 has y = NaN and a finite x: its contour error is NaN, the trajectory is only asked for finite rows."""
+    keep = Keep()
+    master = Master(Drift(nan_at_step=11), H, STOP, Echo(PERIOD * H, NominalPlant.canonical()), FiniteOnlyArc(),
+                    [Load()], [keep], start_time_s=T0, chunk_steps=5)
+    outcome = master.run({"x0": 0.02})
+    assert isinstance(outcome.error, NonFiniteOutput) and len(keep.col("time")) == 12
+    contour = keep.col("contour_error")
+    np.testing.assert_allclose(contour[:11], by_hand()["contour_error"][:11], rtol=1e-12, atol=1e-15)
+    assert np.isfinite(keep.col("x")[11]) and np.isnan(contour[11])
+
+
+def test_a_second_ctrl_c_while_the_first_unwinds_only_marks_the_run_interrupted():
+    """Ctrl-C raises at once in the Python loop; the next one, while the rows are being kept, does not."""
+    from cosim.master.algorithm import _Interrupts
+
+    interrupts = _Interrupts()
+    interrupts.immediate = True
+    with pytest.raises(KeyboardInterrupt):
+        interrupts._handle(2, None)
+    assert not interrupts.immediate and not interrupts.pending
+    interrupts._handle(2, None)  # no exception
+    assert interrupts.pending
