@@ -106,7 +106,7 @@ def test_a_first_order_lag_follows_its_closed_form_through_input_jumps(decay, to
     expected, _ = lag_closed_form(u, 1.0)
     error = np.max(np.abs(run.outputs["x"] - expected))
     assert run.error is None and run.events == [0, 0, 0]
-    assert error <= 20 * tolerance  # x is of order 1; measured: 5 (1e-6) and 9 (1e-9) times the tolerance
+    assert error <= 20 * tolerance  # x is of order 1; measured: 6.3 (1e-6) and 13.8 (1e-9) times the tolerance
     assert error >= 0.01 * tolerance  # CVode integrated at that tolerance, not at a far tighter one
 
 
