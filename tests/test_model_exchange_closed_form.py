@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.errors import FmuFailure, FmuTerminated
+from cosim.errors import FmuFailure, FmuTerminated, VariableError
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.fmi.build import build_fmu
 from cosim.fmi.model_exchange import DEFAULT_TOLERANCE, Fmi2ModelExchange, Fmi3ModelExchange
@@ -195,10 +195,13 @@ def test_time_and_state_events_together_are_counted_apart(decay):
     assert run.outputs["crossings"][-1] == falls and run.outputs["time_events"][-1] == counts[-1]
 
 
-def test_a_nan_derivative_stops_the_run_with_its_name_and_time(decay):
+def test_a_nan_derivative_stops_the_run_with_its_name_and_time(decay, monkeypatch):
     fault_s = 0.2345
     u = np.zeros(50)
+    spies = spy_on(monkeypatch, Fmi3ModelExchange, ["fmi3GetContinuousStateDerivatives"], keep=lambda a: a[1][0])
     run = Run(decay, {"k": K_PER_S, "fault": 1, "fault_time": fault_s}, {"u": u}, ["x"], 50)
+    derivatives = spies["fmi3GetContinuousStateDerivatives"].calls
+    assert len(derivatives) > 20 and sum(math.isnan(d) for d in derivatives) == 1  # CVode stopped at the first
     assert isinstance(run.error, FmuFailure)
     message = str(run.error)
     assert "the derivative 'der_x' is nan at t = " in message and run.worst_status == 3
@@ -234,44 +237,65 @@ def test_an_event_that_asks_to_end_the_simulation_keeps_the_steps_before_it(deca
     np.testing.assert_allclose(run.outputs["x"][:24], expected[:24], rtol=0, atol=1e-7)
 
 
-def test_an_event_iteration_that_never_settles_is_a_failure(decay):
+def test_an_event_iteration_that_never_settles_is_a_failure(decay, monkeypatch):
     fault_s = 0.2345
+    spies = spy_on(monkeypatch, Fmi3ModelExchange, ["fmi3UpdateDiscreteStates"])
     run = Run(decay, {"k": K_PER_S, "fault": 4, "fault_time": fault_s}, {"u": np.zeros(50)}, ["x"], 50)
+    assert len(spies["fmi3UpdateDiscreteStates"].calls) == 1 + 10_000  # the initial one, then 10000 at the event
     assert isinstance(run.error, FmuFailure) and run.steps == 23
     assert str(run.error).startswith(f"Decay3.fmu (Decay3): the event iteration at t = {fault_s:.9g} s did not "
                                      "settle in 10000 updates of the discrete states")
     assert run.error.last_time_s == pytest.approx(0.23, rel=1e-12, abs=0)
 
 
-def test_the_compiled_loop_refuses_model_exchange(decay):
+def test_the_master_steps_model_exchange_in_python_with_the_closed_form_result(decay):
+    from cosim.master.algorithm import Master
+
+    class Keep:
+        def start(self, columns, total_steps):
+            self.parts = []
+
+        def chunk(self, rows):
+            self.parts.append(rows.copy())
+
+        def finish(self, outcome):
+            self.outcome = outcome
+
+    keep, n = Keep(), 30
+    with FmuArchive(decay, interface="me", tolerance=1e-9) as archive:
+        master = Master(FmuSlave(archive, inputs=["u"], outputs=["x"]), STEP_S, n * STEP_S, observers=[keep],
+                        initial_inputs={"u": 1.5})
+        assert master.run({"k": K_PER_S}).error is None and master.loop == "python"
+    expected, _ = lag_closed_form(np.full(n, 1.5), 1.0)
+    np.testing.assert_allclose(np.vstack(keep.parts)[:, 2], expected, rtol=0, atol=1e-7)
     with FmuArchive(decay, interface="me") as archive:
         slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
         slave.start(0.0, None, {})
-        assert slave._instance.supports_compiled_loop is False
         with pytest.raises(FmuFailure, match="the compiled loop steps Co-Simulation FMUs only"):
             slave._instance.native_functions()
         slave.close()
 
 
 class CallSpy:
-    """Wraps one C function of an instance, keeping the arguments of each call."""
+    """Wraps one C function of an instance, keeping the arguments of each call (or ``keep(args)`` after it)."""
 
-    def __init__(self, function) -> None:
-        self.function, self.calls = function, []
+    def __init__(self, function, keep=None) -> None:
+        self.function, self.keep, self.calls = function, keep, []
 
     def __call__(self, *args):
-        self.calls.append(args)
-        return self.function(*args)
+        code = self.function(*args)
+        self.calls.append(args if self.keep is None else self.keep(args))
+        return code
 
 
-def spy_on(monkeypatch, cls, names: list[str]) -> dict[str, CallSpy]:
+def spy_on(monkeypatch, cls, names: list[str], keep=None) -> dict[str, CallSpy]:
     """Spies on ``names`` of every instance of ``cls`` from its instantiation on."""
     spies: dict[str, CallSpy] = {}
     original = cls.instantiate
 
     def instantiate(self) -> None:
         for name in names:
-            spies[name] = self.f[name] = CallSpy(self.f[name])
+            spies[name] = self.f[name] = CallSpy(self.f[name], keep)
         original(self)
 
     monkeypatch.setattr(cls, "instantiate", instantiate)
@@ -326,6 +350,9 @@ def test_fmi3_initialisation_and_instantiation_get_the_tolerance_the_times_and_t
         slave.start(0.25, stop_s, {"k": K_PER_S})
         _, tolerance_defined, tolerance, start, stop_defined, stop = spies["fmi3EnterInitializationMode"].calls[0]
         name, token, resources, visible, logging_on, _, logger = spies["fmi3InstantiateModelExchange"].calls[0]
+        assert slave._instance.t_s == 0.25  # the time failures before the first step report
+        with pytest.raises(VariableError, match="cannot change during a run"):
+            slave.set_value("k", 4.0)  # a fixed parameter of an initialised instance
         assert resources.decode() == str(archive.unzip_dir() / "resources") + os.sep
         assert (name, token) == (slave._instance.instance_name.encode(), archive.guid.encode())
         assert visible is False and logging_on == slave._instance.messages.debug and logger
@@ -343,6 +370,7 @@ class Doctored:
         self.update_times: list[float] = []
         self.completed_times: list[float] = []
         self.resets: list[float] = []
+        self.no_prior: set = set()
         original, doctor = Fmi2ModelExchange.instantiate, self
 
         def instantiate(instance) -> None:
@@ -358,6 +386,7 @@ class Doctored:
                 return code
 
             def complete(component, no_prior, enter, terminate):
+                doctor.no_prior.add(no_prior)
                 code = real_completed(component, no_prior, enter, terminate)
                 if completed is not None:
                     flags = completed(len(doctor.completed_times), instance._time_s)
@@ -394,6 +423,7 @@ class Doctored:
             except (FmuFailure, FmuTerminated) as exc:
                 error = exc
             events = list(slave._instance.integrator.events)
+            self.worst_status = slave._instance.worst_status
             slave.close()
         return block[:, 1], events, error
 
@@ -413,6 +443,8 @@ def test_an_fmi2_time_event_stops_the_solver_at_its_time_and_the_next_is_taken_f
     x, events, error = doctor.run(oscillator, 20)
     assert error is None and events == [2, 0, 0]
     assert doctor.update_times == [0.0, 0.0505, 0.1234]  # the initial iteration, then at each event exactly
+    assert doctor.resets == [0.0, 0.0505, 0.1234]  # CVode restarts at a time event
+    assert doctor.no_prior == {1}  # noSetFMUStatePriorToCurrentPoint = fmi2True: cosim never goes back
     np.testing.assert_allclose(x, cosine(20), rtol=0, atol=1e-7)
 
 
@@ -459,7 +491,7 @@ def test_fmi2_step_events_restart_the_solver_only_when_the_states_or_their_nomin
 def test_an_fmi2_integrator_step_that_asks_to_end_the_simulation(oscillator, monkeypatch):
     doctor = Doctored(monkeypatch, completed=lambda k, t: (0, int(t >= 0.0305)))
     x, events, error = doctor.run(oscillator, 10)
-    assert isinstance(error, FmuTerminated)
+    assert isinstance(error, FmuTerminated) and doctor.worst_status == 2
     assert "(fmi2CompletedIntegratorStep: terminateSimulation)" in str(error)
     assert f"asked to end the simulation at t = {doctor.completed_times[-1]:.9g} s" in str(error)
     assert 0.0305 <= doctor.completed_times[-1] and error.last_time_s == pytest.approx(0.03, rel=1e-12, abs=0)
@@ -482,7 +514,7 @@ def long_step(fmu: Path, step_s: float) -> tuple[np.ndarray, bool, FmuFailure | 
             slave.read_outputs(1)
         except FmuFailure as exc:
             error = exc
-        failed = slave.failed
+        failed = slave.failed and slave._instance.worst_status == 3  # fmi2Error, not fmi2Fatal
         slave.close()
     return block[1, 1:], failed, error
 
@@ -521,3 +553,53 @@ def test_an_fmu_whose_guid_does_not_match_is_refused_with_its_message(oscillator
     assert message.startswith("wrong_guid.fmu refused to instantiate for Model Exchange (fmi2Instantiate returned "
                               "NULL).")
     assert "does not match the FMU's GUID" in message  # the FMU's own log, kept
+
+
+def test_a_state_event_restarts_the_solver_at_its_root_though_the_fmu_changed_nothing(oscillator, monkeypatch):
+    """x = cos(2 pi t) crosses 0 at 0.25 s: one state event, CVode restarted there (the FMI 2.0 oscillator reports
+    no changed states, only its count)."""
+    doctor = Doctored(monkeypatch)
+    x, events, error = doctor.run(oscillator, 30)
+    assert error is None and events == [0, 1, 0]
+    assert len(doctor.resets) == 2 and doctor.resets[0] == 0.0
+    assert doctor.resets[1] == pytest.approx(0.25, rel=0, abs=1e-9) and doctor.update_times[1:] == doctor.resets[1:]
+    np.testing.assert_allclose(x, cosine(30), rtol=0, atol=1e-7)
+
+
+def test_the_fmi2_calls_of_an_event_come_in_the_standards_order(oscillator, monkeypatch):
+    """Initialisation ends in Event Mode: the first update, then Continuous-Time Mode; each state event enters
+    Event Mode, updates, and goes back."""
+    log: list[str] = []
+    names = ["fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode"]
+    spy_on(monkeypatch, Fmi2ModelExchange, names, keep=lambda args: None)
+    original = CallSpy.__call__
+
+    def logged(self, *args):
+        log.append(next(name for name in names if self.function.__name__ == name))
+        return original(self, *args)
+
+    monkeypatch.setattr(CallSpy, "__call__", logged)
+    run = Run(oscillator, {"omega": 2 * math.pi, "x0": 1.0, "v0": 0.0}, {"f": np.zeros(80)}, ["x", "crossings"], 80,
+              tolerance=1e-9)
+    assert run.error is None and run.events == [0, 2, 0]  # x = cos(2 pi t): zeros at 0.25 and 0.75 s
+    event = ["fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode"]
+    assert log == ["fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode"] + event + event
+    assert list(run.outputs["crossings"][[24, 26, 74, 76]]) == [0.0, 1.0, 1.0, 2.0]
+
+
+def test_fmi3_completed_integrator_step_says_no_state_is_set_before_it(decay, monkeypatch):
+    spies = spy_on(monkeypatch, Fmi3ModelExchange, ["fmi3CompletedIntegratorStep"], keep=lambda args: args[1])
+    run = Run(decay, {"k": K_PER_S}, {"u": np.ones(5)}, ["x"], 5)
+    assert run.error is None and spies["fmi3CompletedIntegratorStep"].calls == [True] * 5
+
+
+@pytest.mark.parametrize("t_s", [0.0, 0.15, 1.0, 1000.0])
+def test_two_times_are_one_instant_within_1e_13_of_the_larger_and_at_least_1e_13_s(t_s):
+    from cosim.fmi.model_exchange import INSTANT, _one_instant
+
+    assert INSTANT == 1e-13
+    scale = max(1.0, t_s)
+    for a, b, same in ((t_s, t_s, True), (t_s, t_s + 0.9e-13 * scale, True), (t_s, t_s + 1.1e-13 * scale, False),
+                       (t_s + 0.9e-13 * scale, t_s, True), (t_s + 1.1e-13 * scale, t_s, False)):
+        assert _one_instant(a, b) is same, (a, b)
+    assert _one_instant(-t_s, -t_s - 0.9e-13 * scale) and not _one_instant(-t_s, -t_s - 1.1e-13 * scale)
