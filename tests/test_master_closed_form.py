@@ -527,3 +527,88 @@ def test_a_second_ctrl_c_while_the_first_unwinds_only_marks_the_run_interrupted(
     assert not interrupts.immediate and not interrupts.pending
     interrupts._handle(2, None)  # no exception
     assert interrupts.pending
+
+
+def test_ctrl_c_in_the_middle_of_a_chunk_stops_at_that_row_and_after_a_chunk_at_its_end():
+    """In the Python loop the interrupted row (10, inside the chunk of rows 8-11) is the last kept, read but not
+    stepped; a Ctrl-C in an observer lets the chunk in hand (rows 4-7) be recorded and stepped, then stops."""
+    import os
+    import signal as signals
+
+    class Interrupts(Echo):
+        def update(self, t_s, ref, meas):
+            if t_s > T0 + 9.5 * H:
+                os.kill(os.getpid(), signals.SIGINT)
+            return super().update(t_s, ref, meas)
+
+    class StopsInObserver(Keep):
+        def chunk(self, rows):
+            super().chunk(rows)
+            if len(self.parts) == 2:
+                os.kill(os.getpid(), signals.SIGINT)
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        plant, keep = Drift(), Keep()
+        outcome = Master(plant, H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                         start_time_s=T0, chunk_steps=4).run()
+        assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {T0 + 10 * H:.9g} s")
+        assert len(keep.col("time")) == 11 and outcome.steps == 10 and len(plant.steps) == 10
+        assert outcome.last_time_s == pytest.approx(T0 + 10 * H, rel=1e-12, abs=0)
+        plant, later = Drift(), StopsInObserver()
+        outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
+                         start_time_s=T0, chunk_steps=4).run()
+        assert len(later.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8
+        assert outcome.last_time_s == pytest.approx(T0 + 7 * H, rel=1e-12, abs=0)
+    finally:
+        signals.signal(signals.SIGINT, previous)
+
+
+def test_changes_at_consecutive_steps_are_each_applied_before_their_own_step():
+    """Changes at rows 7 and 8 split the chunks there: the gain of each step as changed, x by hand."""
+    plant, keep = Drift(), Keep()
+    changes = ParameterChanges([ValueChange(T0 + 7 * H, "gain", 0.5), ValueChange(T0 + 8 * H, "gain", 3.0)])
+    outcome = Master(plant, H, STOP, observers=[keep], manipulators=[changes], start_time_s=T0,
+                     initial_inputs={"u_x": 1.0}).run()
+    assert outcome.error is None and plant.changes == [(7, "gain", 0.5), (8, "gain", 3.0)]
+    gains = np.where(np.arange(23) < 7, 1.0, np.where(np.arange(23) < 8, 0.5, 3.0))
+    np.testing.assert_allclose(keep.col("x"), np.concatenate([[0.0], np.cumsum(H * gains)]), rtol=1e-12, atol=0)
+
+
+def test_a_manipulator_that_fails_before_a_chunk_keeps_exactly_the_chunks_before():
+    class FailsLater(Load):
+        def fill(self, t_s, columns):
+            if t_s[0] > T0 + 6 * H:
+                raise ConfigError("the input table ends before t = 0.264 s")
+            super().fill(t_s, columns)
+
+    plant, keep = Drift(), Keep()
+    outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [FailsLater()], [keep],
+                     start_time_s=T0, chunk_steps=4).run()
+    assert str(outcome.error) == "the input table ends before t = 0.264 s"
+    assert len(keep.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8  # chunks 0-3 and 4-7
+    np.testing.assert_array_equal(keep.col("time"), T0 + np.arange(8) * H)
+
+
+def test_a_failure_after_a_nan_in_the_same_chunk_keeps_the_rows_up_to_the_nan():
+    master, plant, keep, outcome = closed_loop(Drift(nan_at_step=11, fail_at_step=14), chunk_steps=4096)
+    assert isinstance(outcome.error, NonFiniteOutput) and "(step 11)" in str(outcome.error)
+    assert len(keep.col("time")) == 12 and outcome.steps == 11
+    assert np.isnan(keep.col("y")[11]) and np.isfinite(keep.col("y")[:11]).all()
+
+
+def test_a_full_disk_reports_the_last_time_whose_rows_were_handed_over():
+    import errno
+
+    from cosim.errors import OutputError
+
+    class Full(Keep):
+        def chunk(self, rows):
+            if len(self.parts) == 2:
+                raise OSError(errno.ENOSPC, "No space left on device", "timeseries.csv")
+            super().chunk(rows)
+
+    outcome = Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), observers=[Full()],
+                     start_time_s=T0, chunk_steps=5).run()
+    assert isinstance(outcome.error, OutputError)
+    assert outcome.error.last_time_s == pytest.approx(T0 + 9 * H, rel=1e-12, abs=0)  # rows 0-9 were handed over
