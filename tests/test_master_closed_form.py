@@ -304,9 +304,9 @@ def test_a_layout_the_loop_cannot_use_is_refused():
         master(signals=SignalMap(commands=("u_x", "v_x")))
     with pytest.raises(ConfigError, match="no output 'z'"):
         master(signals=SignalMap(measurements=("x", "z")))
-    with pytest.raises(ConfigError, match="which the controller writes"):
+    with pytest.raises(ConfigError, match="^U drives 'u_x', which the controller writes"):
         master(manipulators=[ParameterChanges([]), type("U", (Manipulator,), {"signals": ("u_x",)})()])
-    with pytest.raises(ConfigError, match="not a plant input"):
+    with pytest.raises(ConfigError, match="^V drives 'v', which is not a plant input"):
         master(manipulators=[type("V", (Manipulator,), {"signals": ("v",)})()])
     with pytest.raises(ConfigError, match="needs a trajectory"):
         Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()))
@@ -560,6 +560,8 @@ def test_ctrl_c_in_the_middle_of_a_chunk_stops_at_that_row_and_after_a_chunk_at_
                          start_time_s=T0, chunk_steps=4).run()
         assert len(later.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8
         assert outcome.last_time_s == pytest.approx(T0 + 7 * H, rel=1e-12, abs=0)
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
     finally:
         signals.signal(signals.SIGINT, previous)
 
@@ -612,3 +614,83 @@ def test_a_full_disk_reports_the_last_time_whose_rows_were_handed_over():
                      start_time_s=T0, chunk_steps=5).run()
     assert isinstance(outcome.error, OutputError)
     assert outcome.error.last_time_s == pytest.approx(T0 + 9 * H, rel=1e-12, abs=0)  # rows 0-9 were handed over
+
+
+def sigint_to_self():
+    import os
+    import signal as signals
+
+    os.kill(os.getpid(), signals.SIGINT)
+
+
+@pytest.mark.parametrize("when", ["start", "close"])
+def test_ctrl_c_while_the_plant_starts_or_closes_ends_the_run_interrupted_with_its_rows(when):
+    """Before the first chunk (the FMU instantiating) and after the last (the FMU freed) Ctrl-C only marks the run
+    interrupted: the first chunk (rows 0-3) is stepped and kept, or every row is."""
+    import signal as signals
+
+    class Interrupting(Drift):
+        def start(self, start_time_s, stop_time_s, parameters):
+            super().start(start_time_s, stop_time_s, parameters)
+            if when == "start":
+                sigint_to_self()
+
+        def close(self):
+            super().close()
+            if when == "close":
+                sigint_to_self()
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        keep = Keep()
+        outcome = Master(Interrupting(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                         start_time_s=T0, chunk_steps=4).run()
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    rows = 4 if when == "start" else 24
+    t_s = T0 + (rows - 1) * H
+    assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {t_s:.9g} s")
+    assert outcome.error.last_time_s == pytest.approx(t_s, rel=1e-12, abs=0) and outcome.error.exit_code == 130
+    assert len(keep.col("time")) == rows and outcome.steps == rows - 1
+
+
+def test_a_process_that_ignores_ctrl_c_keeps_ignoring_it_and_a_thread_runs_without_a_handler():
+    import signal as signals
+    import threading
+
+    class Watching(Drift):
+        def do_step(self, t_s, step_s):
+            self.handlers = getattr(self, "handlers", set()) | {signals.getsignal(signals.SIGINT)}
+            super().do_step(t_s, step_s)
+
+    previous = signals.signal(signals.SIGINT, signals.SIG_IGN)
+    try:
+        plant = Watching()
+        assert Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run().error is None
+        assert plant.handlers == {signals.SIG_IGN}
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    plant, outcomes = Watching(), []
+    worker = threading.Thread(target=lambda: outcomes.append(
+        Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run()))
+    worker.start()
+    worker.join()
+    assert outcomes[0].error is None and outcomes[0].steps == 23
+    assert plant.handlers == {signals.getsignal(signals.SIGINT)}  # the main thread's, untouched
+
+
+def test_the_record_comes_in_chunks_of_chunk_steps_rows_4096_unless_given():
+    import time
+
+    def chunks(**kw):
+        keep = Keep()
+        before = time.perf_counter()
+        outcome = Master(Drift(), H, 5000 * H, observers=[keep], **kw).run()
+        assert 0.0 <= outcome.wall_time_s <= time.perf_counter() - before
+        return [len(part) for part in keep.parts]
+
+    assert chunks() == [4096, 5001 - 4096]
+    assert chunks(chunk_steps=1000) == [1000] * 5 + [1]
+    assert set(chunks(chunk_steps=1)) == {1} and set(chunks(chunk_steps=0)) == {1}
