@@ -405,6 +405,8 @@ def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
     previous = signals.signal(signals.SIGINT, signals.default_int_handler)
     try:
         interrupted_runs(Interrupts, StopsInObserver)
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
     finally:
         signals.signal(signals.SIGINT, previous)
 
