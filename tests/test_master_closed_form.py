@@ -696,3 +696,18 @@ def test_the_record_comes_in_chunks_of_chunk_steps_rows_4096_unless_given():
     assert chunks() == [4096, 5001 - 4096]
     assert chunks(chunk_steps=1000) == [1000] * 5 + [1]
     assert set(chunks(chunk_steps=1)) == {1} and set(chunks(chunk_steps=0)) == {1}
+
+
+def test_the_edges_of_steps_in_and_block_rows_and_the_loop_before_a_run():
+    # below 1 s the tolerance is 1e-9 s: 1.5e-9 s over a whole number of steps is refused, 0.5e-9 s accepted
+    assert steps_in(1.0 + 0.5e-9, 0.5) == 2
+    with pytest.raises(ConfigError, match="not a whole number"):
+        steps_in(1.0 + 1.5e-9, 0.5)
+    with pytest.raises(ConfigError) as info:
+        steps_in(0.009, 0.002)
+    assert str(info.value) == ("the stop time 0.009 s is not a whole number of 0.002 s steps (4.5 steps); choose "
+                               "e.g. 0.008 s")
+    # a block of one column (the time alone) holds BLOCK_BYTES / 8 rows, as does a block of none
+    assert block_rows(10 ** 9, 1) == BLOCK_BYTES // 8 and block_rows(10 ** 9, 0) == BLOCK_BYTES // 8
+    assert block_rows(10 ** 9, 3) == BLOCK_BYTES // 24
+    assert Master(Drift(), H, STOP, start_time_s=T0).loop == "python"  # until a run says otherwise
