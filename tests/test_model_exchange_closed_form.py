@@ -229,6 +229,7 @@ def test_an_event_that_asks_to_end_the_simulation_keeps_the_steps_before_it(deca
     u = np.zeros(50)
     run = Run(decay, {"k": K_PER_S, "fault": 3, "fault_time": fault_s}, {"u": u}, ["x"], 50, tolerance=1e-9)
     assert isinstance(run.error, FmuTerminated) and run.worst_status == 2
+    assert "fault injected: the simulation ends at t = 0.2345" in str(run.error)  # the FMU's log, kept
     assert f"asked to end the simulation at an event at t = {fault_s:.9g} s (terminateSimulation = true)" \
         in str(run.error)
     assert run.steps == 23 and run.events == [1, 0, 0]  # the event lies in the step from 0.23 to 0.24

@@ -5,15 +5,16 @@ dx/dt = u - k x with the input u held over a step: x(t + h) = u / k + (x(t) - u 
 * Time events every ``period`` s (none when ``period`` is 0): x jumps by ``jump`` at t = period, 2 period, ...
   and ``time_events`` counts them.
 * A state event where x crosses ``level`` (event indicator x - level): ``crossings`` counts them.
-* ``fault`` (at t >= ``fault_time``): 1 the derivative is NaN; 2 the derivative raises (fmi3Error);
-  3 a time event at ``fault_time`` asks to end the simulation (terminateSimulation); 4 the event iteration
-  at a time event at ``fault_time`` never settles (discreteStatesNeedUpdate always true).
+* ``fault`` (at t >= ``fault_time``): 1 the derivative is NaN; 3 a time event at ``fault_time`` asks to end
+  the simulation (terminateSimulation, after logging why); 4 the event iteration at a time event at
+  ``fault_time`` never settles (discreteStatesNeedUpdate always true). (An exception in a method would be an
+  fmi3Error, but pythonfmu3 0.3.4 then ends the process with a segmentation fault.)
 """
 
 import math
 from types import SimpleNamespace
 
-from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64, Int32, ModelExchange
+from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, Int32, ModelExchange
 
 
 def _result(needs_update=False, terminate=False, values_changed=False, next_s=None) -> SimpleNamespace:
@@ -57,8 +58,6 @@ class Decay3(Fmi3Slave, ModelExchange):
     def get_continuous_state_derivatives(self):
         if self.time >= self.fault_time and self.fault == 1:
             self.der_x = math.nan
-        elif self.time >= self.fault_time and self.fault == 2:
-            raise RuntimeError(f"fault injected: no derivative at t = {self.time}")
         else:
             self.der_x = self.u - self.k * self.x
         return [self.der_x]
@@ -80,7 +79,10 @@ class Decay3(Fmi3Slave, ModelExchange):
         at_time_event = self._next_s is not None and self.time >= self._next_s - 1e-12
         if self._started and at_time_event:
             if self.fault in (3, 4) and abs(self.time - self.fault_time) <= 1e-12:
-                return _result(terminate=True) if self.fault == 3 else _result(needs_update=True)
+                if self.fault == 3:
+                    self.log(f"fault injected: the simulation ends at t = {self.time}", Fmi3Status.error)
+                    return _result(terminate=True)
+                return _result(needs_update=True)
             self.time_events += 1.0
             self.x += self.jump
         elif self._started:
