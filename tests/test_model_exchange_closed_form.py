@@ -604,3 +604,39 @@ def test_two_times_are_one_instant_within_1e_13_of_the_larger_and_at_least_1e_13
                        (t_s + 0.9e-13 * scale, t_s, True), (t_s + 1.1e-13 * scale, t_s, False)):
         assert _one_instant(a, b) is same, (a, b)
     assert _one_instant(-t_s, -t_s - 0.9e-13 * scale) and not _one_instant(-t_s, -t_s - 1.1e-13 * scale)
+
+
+def refusing(monkeypatch, cls, name: str, result):
+    """``name`` of every instance of ``cls`` replaced by a function that returns ``result`` (an FMU refusing)."""
+    original = cls.instantiate
+
+    def instantiate(self) -> None:
+        self.f[name] = lambda *args: result
+        original(self)
+
+    monkeypatch.setattr(cls, "instantiate", instantiate)
+
+
+def test_an_fmi3_fmu_that_refuses_to_instantiate_is_named_with_the_call(decay, monkeypatch):
+    refusing(monkeypatch, Fmi3ModelExchange, "fmi3InstantiateModelExchange", None)
+    with FmuArchive(decay, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
+        with pytest.raises(FmuFailure) as info:
+            slave.start(0.0, None, {})
+        slave.close()
+    assert str(info.value).startswith("Decay3.fmu refused to instantiate for Model Exchange "
+                                      "(fmi3InstantiateModelExchange returned NULL). The FMU logged nothing")
+
+
+@pytest.mark.parametrize("fmu, cls, call", [
+    ("oscillator", Fmi2ModelExchange, "fmi2SetupExperiment"),
+    ("decay", Fmi3ModelExchange, "fmi3EnterInitializationMode"),
+    ("decay", Fmi3ModelExchange, "fmi3ExitInitializationMode"),
+])
+def test_an_error_status_while_setting_up_names_the_call(request, monkeypatch, fmu, cls, call):
+    refusing(monkeypatch, cls, call, 3)  # fmi2Error / fmi3Error
+    with FmuArchive(request.getfixturevalue(fmu), interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["f" if fmu == "oscillator" else "u"], outputs=["x"])
+        with pytest.raises(FmuFailure, match=f": {call} returned fmi[23]Error"):
+            slave.start(0.0, None, {})
+        slave.close()
