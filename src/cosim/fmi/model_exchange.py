@@ -41,6 +41,7 @@ INSTANT = 1e-13
 
 
 def _one_instant(a_s: float, b_s: float) -> bool:
+    """Whether two times are one instant (:data:`INSTANT`)."""
     return abs(b_s - a_s) <= INSTANT * max(1.0, abs(a_s), abs(b_s))
 
 
