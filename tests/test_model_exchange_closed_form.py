@@ -640,3 +640,11 @@ def test_an_error_status_while_setting_up_names_the_call(request, monkeypatch, f
         with pytest.raises(FmuFailure, match=f": {call} returned fmi[23]Error"):
             slave.start(0.0, None, {})
         slave.close()
+
+
+def test_an_fmu_that_asks_to_end_at_the_end_of_its_initialisation_is_refused_at_its_start_time(decay):
+    with FmuArchive(decay, interface="me") as archive:
+        slave = FmuSlave(archive, inputs=["u"], outputs=["x"])
+        with pytest.raises(FmuTerminated, match="asked to end the simulation at an event at t = 0.25 s"):
+            slave.start(0.25, None, {"fault": 5})
+        slave.close()

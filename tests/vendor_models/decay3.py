@@ -7,7 +7,8 @@ dx/dt = u - k x with the input u held over a step: x(t + h) = u / k + (x(t) - u 
 * A state event where x crosses ``level`` (event indicator x - level): ``crossings`` counts them.
 * ``fault`` (at t >= ``fault_time``): 1 the derivative is NaN; 3 a time event at ``fault_time`` asks to end
   the simulation (terminateSimulation, after logging why); 4 the event iteration at a time event at
-  ``fault_time`` never settles (discreteStatesNeedUpdate always true). (An exception in a method would be an
+  ``fault_time`` never settles (discreteStatesNeedUpdate always true); 5 the event iteration that ends the
+  initialisation asks to end the simulation. (An exception in a method would be an
   fmi3Error, but pythonfmu3 0.3.4 then ends the process with a segmentation fault.)
 """
 
@@ -76,6 +77,8 @@ class Decay3(Fmi3Slave, ModelExchange):
         return times
 
     def update_discrete_states(self):
+        if not self._started and self.fault == 5:
+            return _result(terminate=True)
         at_time_event = self._next_s is not None and self.time >= self._next_s - 1e-12
         if self._started and at_time_event:
             if self.fault in (3, 4) and abs(self.time - self.fault_time) <= 1e-12:
