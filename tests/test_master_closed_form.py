@@ -711,3 +711,45 @@ def test_the_edges_of_steps_in_and_block_rows_and_the_loop_before_a_run():
     assert block_rows(10 ** 9, 1) == BLOCK_BYTES // 8 and block_rows(10 ** 9, 0) == BLOCK_BYTES // 8
     assert block_rows(10 ** 9, 3) == BLOCK_BYTES // 24
     assert Master(Drift(), H, STOP, start_time_s=T0).loop == "python"  # until a run says otherwise
+
+
+@pytest.mark.parametrize("interruptible", [True, False])
+def test_ctrl_c_during_a_compiled_chunk_stops_at_once_only_where_the_loop_can_be_interrupted(interruptible):
+    """A native loop stepping in process cannot be interrupted: the chunk (rows 4-7) is finished, then the run
+    stops. A loop that waits for a child (an isolated plant) can: the run stops at the row it was in (6)."""
+    import signal as signals
+
+    class Loop:
+        def __init__(self, plant, layout):
+            self.plant, self.layout, self.row = plant, layout, -1
+            self.interruptible = interruptible
+
+        def run(self, n0, rows, reference):
+            for i in range(rows):
+                self.row = i
+                self.plant.read_outputs(i)
+                if n0 + i == 6:
+                    sigint_to_self()
+                if n0 + i < self.layout.last_step:
+                    self.plant.write_inputs(i)
+                    self.plant.do_step(self.layout.start_time_s + (n0 + i) * self.layout.step_s, self.layout.step_s)
+            self.row = rows
+
+    class Native(Drift):
+        def compiled_loop(self, layout, controller_form, progress=None):
+            return Loop(self, layout)
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        plant, keep = Native(), Keep()
+        master = Master(plant, H, STOP, observers=[keep], start_time_s=T0, chunk_steps=4,
+                        initial_inputs={"u_x": 1.0})
+        outcome = master.run()
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    assert master.loop == "compiled" and str(outcome.error).startswith("interrupted (Ctrl-C)")
+    rows = 7 if interruptible else 8
+    assert len(keep.col("time")) == rows and len(plant.steps) == rows - 1 + (not interruptible)
+    assert outcome.last_time_s == pytest.approx(T0 + (rows - 1) * H, rel=1e-12, abs=0)
