@@ -304,9 +304,9 @@ def test_a_layout_the_loop_cannot_use_is_refused():
         master(signals=SignalMap(commands=("u_x", "v_x")))
     with pytest.raises(ConfigError, match="no output 'z'"):
         master(signals=SignalMap(measurements=("x", "z")))
-    with pytest.raises(ConfigError, match="which the controller writes"):
+    with pytest.raises(ConfigError, match="^U drives 'u_x', which the controller writes"):
         master(manipulators=[ParameterChanges([]), type("U", (Manipulator,), {"signals": ("u_x",)})()])
-    with pytest.raises(ConfigError, match="not a plant input"):
+    with pytest.raises(ConfigError, match="^V drives 'v', which is not a plant input"):
         master(manipulators=[type("V", (Manipulator,), {"signals": ("v",)})()])
     with pytest.raises(ConfigError, match="needs a trajectory"):
         Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()))
@@ -405,6 +405,8 @@ def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
     previous = signals.signal(signals.SIGINT, signals.default_int_handler)
     try:
         interrupted_runs(Interrupts, StopsInObserver)
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
     finally:
         signals.signal(signals.SIGINT, previous)
 
@@ -493,3 +495,261 @@ def test_the_controller_period_accepts_rounding_but_not_more():
     assert controller_period_steps(3e-3 * (1 + 5e-10), 1e-3) == 3
     with pytest.raises(ConfigError, match="whole multiple"):
         controller_period_steps(3e-3 * (1 + 2e-9), 1e-3)
+
+
+class FiniteOnlyArc(Arc):
+    """An arc whose contour error refuses positions that are not finite (as a path built of segments may)."""
+
+    def contour_error_m(self, x_m, y_m):
+        if not (np.isfinite(x_m).all() and np.isfinite(y_m).all()):
+            raise ValueError("the contour error of a position that is not finite")
+        return super().contour_error_m(x_m, y_m)
+
+
+def test_the_contour_error_of_a_row_with_one_nan_coordinate_is_nan_and_never_computed():
+    """Row 11 has y = NaN and a finite x: its contour error is NaN, the trajectory is only asked for finite rows."""
+    keep = Keep()
+    master = Master(Drift(nan_at_step=11), H, STOP, Echo(PERIOD * H, NominalPlant.canonical()), FiniteOnlyArc(),
+                    [Load()], [keep], start_time_s=T0, chunk_steps=5)
+    outcome = master.run({"x0": 0.02})
+    assert isinstance(outcome.error, NonFiniteOutput) and len(keep.col("time")) == 12
+    contour = keep.col("contour_error")
+    np.testing.assert_allclose(contour[:11], by_hand()["contour_error"][:11], rtol=1e-12, atol=1e-15)
+    assert np.isfinite(keep.col("x")[11]) and np.isnan(contour[11])
+
+
+def test_a_second_ctrl_c_while_the_first_unwinds_only_marks_the_run_interrupted():
+    """Ctrl-C raises at once in the Python loop; the next one, while the rows are being kept, does not."""
+    from cosim.master.algorithm import _Interrupts
+
+    interrupts = _Interrupts()
+    interrupts.immediate = True
+    with pytest.raises(KeyboardInterrupt):
+        interrupts._handle(2, None)
+    assert not interrupts.immediate and not interrupts.pending
+    interrupts._handle(2, None)  # no exception
+    assert interrupts.pending
+
+
+def test_ctrl_c_in_the_middle_of_a_chunk_stops_at_that_row_and_after_a_chunk_at_its_end():
+    """In the Python loop the interrupted row (10, inside the chunk of rows 8-11) is the last kept, read but not
+    stepped; a Ctrl-C in an observer lets the chunk in hand (rows 4-7) be recorded and stepped, then stops."""
+    import os
+    import signal as signals
+
+    class Interrupts(Echo):
+        def update(self, t_s, ref, meas):
+            if t_s > T0 + 9.5 * H:
+                os.kill(os.getpid(), signals.SIGINT)
+            return super().update(t_s, ref, meas)
+
+    class StopsInObserver(Keep):
+        def chunk(self, rows):
+            super().chunk(rows)
+            if len(self.parts) == 2:
+                os.kill(os.getpid(), signals.SIGINT)
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        plant, keep = Drift(), Keep()
+        outcome = Master(plant, H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                         start_time_s=T0, chunk_steps=4).run()
+        assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {T0 + 10 * H:.9g} s")
+        assert len(keep.col("time")) == 11 and outcome.steps == 10 and len(plant.steps) == 10
+        assert outcome.last_time_s == pytest.approx(T0 + 10 * H, rel=1e-12, abs=0)
+        plant, later = Drift(), StopsInObserver()
+        outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
+                         start_time_s=T0, chunk_steps=4).run()
+        assert len(later.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8
+        assert outcome.last_time_s == pytest.approx(T0 + 7 * H, rel=1e-12, abs=0)
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
+    finally:
+        signals.signal(signals.SIGINT, previous)
+
+
+def test_changes_at_consecutive_steps_are_each_applied_before_their_own_step():
+    """Changes at rows 7 and 8 split the chunks there: the gain of each step as changed, x by hand."""
+    plant, keep = Drift(), Keep()
+    changes = ParameterChanges([ValueChange(T0 + 7 * H, "gain", 0.5), ValueChange(T0 + 8 * H, "gain", 3.0)])
+    outcome = Master(plant, H, STOP, observers=[keep], manipulators=[changes], start_time_s=T0,
+                     initial_inputs={"u_x": 1.0}).run()
+    assert outcome.error is None and plant.changes == [(7, "gain", 0.5), (8, "gain", 3.0)]
+    gains = np.where(np.arange(23) < 7, 1.0, np.where(np.arange(23) < 8, 0.5, 3.0))
+    np.testing.assert_allclose(keep.col("x"), np.concatenate([[0.0], np.cumsum(H * gains)]), rtol=1e-12, atol=0)
+
+
+def test_a_manipulator_that_fails_before_a_chunk_keeps_exactly_the_chunks_before():
+    class FailsLater(Load):
+        def fill(self, t_s, columns):
+            if t_s[0] > T0 + 6 * H:
+                raise ConfigError("the input table ends before t = 0.264 s")
+            super().fill(t_s, columns)
+
+    plant, keep = Drift(), Keep()
+    outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [FailsLater()], [keep],
+                     start_time_s=T0, chunk_steps=4).run()
+    assert str(outcome.error) == "the input table ends before t = 0.264 s"
+    assert len(keep.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8  # chunks 0-3 and 4-7
+    np.testing.assert_array_equal(keep.col("time"), T0 + np.arange(8) * H)
+
+
+def test_a_failure_after_a_nan_in_the_same_chunk_keeps_the_rows_up_to_the_nan():
+    master, plant, keep, outcome = closed_loop(Drift(nan_at_step=11, fail_at_step=14), chunk_steps=4096)
+    assert isinstance(outcome.error, NonFiniteOutput) and "(step 11)" in str(outcome.error)
+    assert len(keep.col("time")) == 12 and outcome.steps == 11
+    assert np.isnan(keep.col("y")[11]) and np.isfinite(keep.col("y")[:11]).all()
+
+
+def test_a_full_disk_reports_the_last_time_whose_rows_were_handed_over():
+    import errno
+
+    from cosim.errors import OutputError
+
+    class Full(Keep):
+        def chunk(self, rows):
+            if len(self.parts) == 2:
+                raise OSError(errno.ENOSPC, "No space left on device", "timeseries.csv")
+            super().chunk(rows)
+
+    outcome = Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), observers=[Full()],
+                     start_time_s=T0, chunk_steps=5).run()
+    assert isinstance(outcome.error, OutputError)
+    assert outcome.error.last_time_s == pytest.approx(T0 + 9 * H, rel=1e-12, abs=0)  # rows 0-9 were handed over
+
+
+def sigint_to_self():
+    import os
+    import signal as signals
+
+    os.kill(os.getpid(), signals.SIGINT)
+
+
+@pytest.mark.parametrize("when", ["start", "close"])
+def test_ctrl_c_while_the_plant_starts_or_closes_ends_the_run_interrupted_with_its_rows(when):
+    """Before the first chunk (the FMU instantiating) and after the last (the FMU freed) Ctrl-C only marks the run
+    interrupted: the first chunk (rows 0-3) is stepped and kept, or every row is."""
+    import signal as signals
+
+    class Interrupting(Drift):
+        def start(self, start_time_s, stop_time_s, parameters):
+            super().start(start_time_s, stop_time_s, parameters)
+            if when == "start":
+                sigint_to_self()
+
+        def close(self):
+            super().close()
+            if when == "close":
+                sigint_to_self()
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        keep = Keep()
+        outcome = Master(Interrupting(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
+                         start_time_s=T0, chunk_steps=4).run()
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    rows = 4 if when == "start" else 24
+    t_s = T0 + (rows - 1) * H
+    assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {t_s:.9g} s")
+    assert outcome.error.last_time_s == pytest.approx(t_s, rel=1e-12, abs=0) and outcome.error.exit_code == 130
+    assert len(keep.col("time")) == rows and outcome.steps == rows - 1
+
+
+def test_a_process_that_ignores_ctrl_c_keeps_ignoring_it_and_a_thread_runs_without_a_handler():
+    import signal as signals
+    import threading
+
+    class Watching(Drift):
+        def do_step(self, t_s, step_s):
+            self.handlers = getattr(self, "handlers", set()) | {signals.getsignal(signals.SIGINT)}
+            super().do_step(t_s, step_s)
+
+    previous = signals.signal(signals.SIGINT, signals.SIG_IGN)
+    try:
+        plant = Watching()
+        assert Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run().error is None
+        assert plant.handlers == {signals.SIG_IGN}
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    plant, outcomes = Watching(), []
+    worker = threading.Thread(target=lambda: outcomes.append(
+        Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run()))
+    worker.start()
+    worker.join()
+    assert outcomes[0].error is None and outcomes[0].steps == 23
+    assert plant.handlers == {signals.getsignal(signals.SIGINT)}  # the main thread's, untouched
+
+
+def test_the_record_comes_in_chunks_of_chunk_steps_rows_4096_unless_given():
+    import time
+
+    def chunks(**kw):
+        keep = Keep()
+        before = time.perf_counter()
+        outcome = Master(Drift(), H, 5000 * H, observers=[keep], **kw).run()
+        assert 0.0 <= outcome.wall_time_s <= time.perf_counter() - before
+        return [len(part) for part in keep.parts]
+
+    assert chunks() == [4096, 5001 - 4096]
+    assert chunks(chunk_steps=1000) == [1000] * 5 + [1]
+    assert set(chunks(chunk_steps=1)) == {1} and set(chunks(chunk_steps=0)) == {1}
+
+
+def test_the_edges_of_steps_in_and_block_rows_and_the_loop_before_a_run():
+    # below 1 s the tolerance is 1e-9 s: 1.5e-9 s over a whole number of steps is refused, 0.5e-9 s accepted
+    assert steps_in(1.0 + 0.5e-9, 0.5) == 2
+    with pytest.raises(ConfigError, match="not a whole number"):
+        steps_in(1.0 + 1.5e-9, 0.5)
+    with pytest.raises(ConfigError) as info:
+        steps_in(0.009, 0.002)
+    assert str(info.value) == ("the stop time 0.009 s is not a whole number of 0.002 s steps (4.5 steps); choose "
+                               "e.g. 0.008 s")
+    # a block of one column (the time alone) holds BLOCK_BYTES / 8 rows, as does a block of none
+    assert block_rows(10 ** 9, 1) == BLOCK_BYTES // 8 and block_rows(10 ** 9, 0) == BLOCK_BYTES // 8
+    assert block_rows(10 ** 9, 3) == BLOCK_BYTES // 24
+    assert Master(Drift(), H, STOP, start_time_s=T0).loop == "python"  # until a run says otherwise
+
+
+@pytest.mark.parametrize("interruptible", [True, False])
+def test_ctrl_c_during_a_compiled_chunk_stops_at_once_only_where_the_loop_can_be_interrupted(interruptible):
+    """A native loop stepping in process cannot be interrupted: the chunk (rows 4-7) is finished, then the run
+    stops. A loop that waits for a child (an isolated plant) can: the run stops at the row it was in (6)."""
+    import signal as signals
+
+    class Loop:
+        def __init__(self, plant, layout):
+            self.plant, self.layout, self.row = plant, layout, -1
+            self.interruptible = interruptible
+
+        def run(self, n0, rows, reference):
+            for i in range(rows):
+                self.row = i
+                self.plant.read_outputs(i)
+                if n0 + i == 6:
+                    sigint_to_self()
+                if n0 + i < self.layout.last_step:
+                    self.plant.write_inputs(i)
+                    self.plant.do_step(self.layout.start_time_s + (n0 + i) * self.layout.step_s, self.layout.step_s)
+            self.row = rows
+
+    class Native(Drift):
+        def compiled_loop(self, layout, controller_form, progress=None):
+            return Loop(self, layout)
+
+    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+    try:
+        plant, keep = Native(), Keep()
+        master = Master(plant, H, STOP, observers=[keep], start_time_s=T0, chunk_steps=4,
+                        initial_inputs={"u_x": 1.0})
+        outcome = master.run()
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped the run: its rows are lost")
+    finally:
+        signals.signal(signals.SIGINT, previous)
+    assert master.loop == "compiled" and str(outcome.error).startswith("interrupted (Ctrl-C)")
+    rows = 7 if interruptible else 8
+    assert len(keep.col("time")) == rows and len(plant.steps) == rows - 1 + (not interruptible)
+    assert outcome.last_time_s == pytest.approx(T0 + (rows - 1) * H, rel=1e-12, abs=0)
