@@ -23,23 +23,14 @@ from cosim.master.runner import RunConfig, run
 from cosim.plants import mapped
 from cosim.plants.units import Affine
 from cosim.results.observer import Observer
+from plant_files import NOMINAL_TOML
 
 REPO = Path(__file__).resolve().parents[1]
 FMU = REPO / "fmus" / "xytable.fmu"
 pytestmark = [pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers"),
               pytest.mark.skipif(not FMU.is_file(), reason="fmus/xytable.fmu not built")]
 
-NOMINAL = """
-[nominal]
-kind = "rotary"
-J_x = 4.36e-4
-J_y = 3.0e-4
-B_x = 9.4e-3
-B_y = 9.1e-3
-K_x = 0.49
-K_y = 0.49
-lead_mm_per_rev = 10.0
-"""
+NOMINAL = NOMINAL_TOML
 
 #: Plant files over xytable.fmu, one per structure (the FMU's file name is filled in).
 XYTABLE_PLANTS = {
@@ -228,6 +219,25 @@ def test_an_open_loop_plant_file_runs_compiled_with_the_python_results(tmp_path,
     np.testing.assert_array_equal(fast, slow)
 
 
+def failing_both_ways(tmp_path: Path, monkeypatch, plant: Path, controller: str, stop_time_s: float,
+                      **config) -> tuple[int, str, np.ndarray, dict]:
+    """Run ``plant`` compiled and in Python, assert both stop alike (exit code, error, rows), and return the
+    compiled run's (exit code, error, rows, summary)."""
+    runs = []
+    for setting in ("1", "0"):
+        monkeypatch.setenv("COSIM_NATIVE", setting)
+        out = tmp_path / setting
+        report = run(RunConfig(plant=plant, controller=controller, out=out, plot=False, progress=False,
+                               timeseries_format="npy", stop_time_s=stop_time_s, **config))
+        runs.append((report.exit_code, str(report.outcome.error), np.load(out / "timeseries.npy"),
+                     json.loads((out / "summary.json").read_text())))
+    (code, error, rows, summary), (py_code, py_error, py_rows, py_summary) = runs
+    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
+    assert code == py_code != 0 and error == py_error
+    np.testing.assert_array_equal(rows, py_rows)
+    return code, error, rows, summary
+
+
 FAULTY_PLANT = """
 [plant]
 name = "one per axis, the Y one failing"
@@ -257,19 +267,9 @@ def test_a_failing_instance_stops_the_compiled_loop_where_the_python_loop_stops(
     faulty = build_fmu(REPO / "fmus" / "faulty", tmp_path / "faulty.fmu")
     plant = tmp_path / "faulty.toml"
     plant.write_text(FAULTY_PLANT.format(fmu=faulty, nominal=NOMINAL, fault=fault))
-    runs = []
-    for setting in ("1", "0"):
-        monkeypatch.setenv("COSIM_NATIVE", setting)
-        out = tmp_path / setting
-        report = run(RunConfig(plant=plant, controller="ccc_dob", out=out, plot=False, progress=False,
-                               timeseries_format="npy", stop_time_s=0.4))
-        runs.append((report.exit_code, str(report.outcome.error), np.load(out / "timeseries.npy"),
-                     json.loads((out / "summary.json").read_text())))
-    (code, error, rows, summary), (py_code, py_error, py_rows, py_summary) = runs
-    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
-    assert code == py_code != 0 and error == py_error and "ay" in error
+    _, error, rows, _ = failing_both_ways(tmp_path, monkeypatch, plant, "ccc_dob", 0.4)
+    assert "ay" in error
     assert rows.shape[0] == 201  # up to the step that failed, t = 0.2 s
-    np.testing.assert_array_equal(rows, py_rows)
 
 
 THREE_INSTANCES = """
@@ -316,19 +316,9 @@ def test_a_failing_first_or_third_instance_stops_the_compiled_loop_where_the_pyt
     plant = tmp_path / "three.toml"
     plant.write_text(THREE_INSTANCES.format(fmu=faulty, nominal=NOMINAL,
                                             **{name: fault if name == failing else "" for name in ("ax", "ay", "az")}))
-    runs = []
-    for setting in ("1", "0"):
-        monkeypatch.setenv("COSIM_NATIVE", setting)
-        out = tmp_path / setting
-        report = run(RunConfig(plant=plant, controller="ccc", out=out, plot=False, progress=False,
-                               timeseries_format="npy", stop_time_s=0.2))
-        runs.append((report.exit_code, str(report.outcome.error), np.load(out / "timeseries.npy"),
-                     json.loads((out / "summary.json").read_text())))
-    (code, error, rows, summary), (py_code, py_error, py_rows, py_summary) = runs
-    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
-    assert code == py_code != 0 and error == py_error and failing in error and "fmi2DoStep" in error
+    _, error, rows, _ = failing_both_ways(tmp_path, monkeypatch, plant, "ccc", 0.2)
+    assert failing in error and "fmi2DoStep" in error
     assert rows.shape[0] == 101  # up to the step that failed, t = 0.1 s
-    np.testing.assert_array_equal(rows, py_rows)
 
 
 ONE_MOTOR_ANGLE_NAN = """
@@ -361,19 +351,11 @@ def test_one_motor_angle_that_is_nan_leaves_the_observer_on_the_scales_as_in_pyt
     faulty = build_fmu(REPO / "fmus" / "faulty", tmp_path / "faulty.fmu")
     plant = tmp_path / "nan_angle.toml"
     plant.write_text(ONE_MOTOR_ANGLE_NAN.format(fmu=faulty, nominal=NOMINAL))
-    runs = []
-    for setting in ("1", "0"):
-        monkeypatch.setenv("COSIM_NATIVE", setting)
-        out = tmp_path / setting
-        report = run(RunConfig(plant=plant, controller="ccc_dob", controller_params={"dob_sensor": "auto"}, out=out,
-                               plot=False, progress=False, timeseries_format="npy", stop_time_s=0.05))
-        runs.append((report.exit_code, np.load(out / "timeseries.npy"), json.loads((out / "summary.json").read_text())))
-    (code, rows, summary), (py_code, py_rows, py_summary) = runs
-    assert summary["loop"] == "compiled" and py_summary["loop"] == "python"
-    assert code == py_code != 0 and rows.shape[0] == 1 and "theta_y" in summary["error"]
+    _, error, rows, summary = failing_both_ways(tmp_path, monkeypatch, plant, "ccc_dob", 0.05,
+                                                controller_params={"dob_sensor": "auto"})
+    assert rows.shape[0] == 1 and "theta_y" in error
     columns = summary["columns"]
     assert np.isfinite(rows[0, columns.index("u_x")]) and np.isfinite(rows[0, columns.index("u_y")])
-    np.testing.assert_array_equal(rows, py_rows)
 
 
 class Keep(Observer):

@@ -23,6 +23,7 @@ from cosim.cli import main
 from cosim.fmi import FmuArchive
 from cosim.master.runner import RunConfig, run
 from vendor_models.build import HERE, build_model3
+from plant_files import NOMINAL_TOML
 
 pytest.importorskip("pythonfmu3")
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,16 +37,7 @@ name = "xytable.fmu, linear mode"
 [fmu.table]
 file = "{fmu}"
 parameters = {{ nonlinear = false, encoder_resolution = 0.0 }}
-[nominal]
-kind = "rotary"
-J_x = 4.36e-4
-J_y = 3.0e-4
-B_x = 9.4e-3
-B_y = 9.1e-3
-K_x = 0.49
-K_y = 0.49
-lead_mm_per_rev = 10.0
-[signals]
+{nominal}[signals]
 u_x = "u_x"
 u_y = "u_y"
 d_x = "d_x"
@@ -69,7 +61,7 @@ def stage3(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("stage3")
     build_model3("stage3.py", folder)
     (folder / "stage3.toml").write_text((HERE / "stage3.toml").read_text())
-    (folder / "native.toml").write_text(NATIVE_PLANT.format(fmu=FMU.as_posix()))
+    (folder / "native.toml").write_text(NATIVE_PLANT.format(fmu=FMU.as_posix(), nominal=NOMINAL_TOML))
     return folder
 
 

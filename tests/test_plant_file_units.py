@@ -22,6 +22,7 @@ from cosim.plants.mapped import MappedPlant
 from cosim.plants.plantfile import load_plant_file
 from test_mapped_closed_form import Archive, Formula, drive
 from vendor_models.build import edited_copy
+from plant_files import NOMINAL_TOML
 
 REPO = Path(__file__).resolve().parents[1]
 FMU = REPO / "fmus" / "xytable.fmu"
@@ -72,16 +73,7 @@ order = ["a", "b"]
 file = "{fmu}"
 [fmu.b]
 file = "{fmu}"
-[nominal]
-kind = "rotary"
-J_x = 4.36e-4
-J_y = 3.0e-4
-B_x = 9.4e-3
-B_y = 9.1e-3
-K_x = 0.49
-K_y = 0.49
-lead_mm_per_rev = 10.0
-[signals]
+{nominal}[signals]
 u_x = {{ fmu = "a", variable = "u_x", unit = "cV" }}
 u_y = {{ fmu = "b", variable = "u_y", gain = 2.0 }}
 d_x = {{ fmu = "b", variable = "d_x", unit = "N.cm" }}
@@ -106,7 +98,7 @@ def plant_file(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("units")
     fmu = edited_copy(FMU, folder / "inch_table.fmu", edit)
     path = folder / "plant.toml"
-    path.write_text(PLANT.format(fmu=fmu))
+    path.write_text(PLANT.format(fmu=fmu, nominal=NOMINAL_TOML))
     return path
 
 

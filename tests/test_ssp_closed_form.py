@@ -29,6 +29,7 @@ from cosim.plants.ssp.reader import read_ssp
 from cosim.plants.ssp.system import SspSystem, SystemPlant, make_instance
 from cosim.plants.units import Affine
 from test_mapped_closed_form import Archive, Formula, drive
+from plant_files import NOMINAL_TOML
 
 NAMESPACES = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
               'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
@@ -817,16 +818,7 @@ PLANT_FILE = """
 name = "thermal bench"
 [fmu.bench]
 ssp = "bench.ssp"
-[nominal]
-kind = "rotary"
-J_x = 4.36e-4
-J_y = 3.0e-4
-B_x = 9.4e-3
-B_y = 9.1e-3
-K_x = 0.49
-K_y = 0.49
-lead_mm_per_rev = 10.0
-[signals]
+""" + NOMINAL_TOML + """[signals]
 u_x = { fmu = "bench", variable = "command" }
 u_y = { fmu = "bench", variable = "command", gain = 2.0 }
 x = { fmu = "bench", variable = "travel" }
