@@ -1,0 +1,158 @@
+"""The ballbar diagnostics at the edges of their rules, on round or elliptic paths sampled by hand: the sample
+counts the fit needs (16 per trace, four per fitted number, eight per direction outside the reversal zones), the
+lost motion and the scaling mismatch where the fit is exact, and the uncertainties of a path whose noise repeats
+every quarter turn (the X and Y problems are then the same problem turned by 90 deg, so both axes' figures and
+uncertainties must agree to rounding), and against the variance of the linearised least squares."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim.metrics import circular
+from cosim.metrics.circular import Circle, CircleTrace, diagnose
+
+R = 0.02  # [m]
+FEED = 0.05  # [m/s]
+OMEGA = FEED / R
+NOMINAL = Circle(0.0, 0.0, R)
+
+
+def ring(direction: int, angles_deg, radius_x_m: float = R, radius_y_m: float = R, backlash_m=(0.0, 0.0),
+         noise_m=None) -> CircleTrace:
+    """Samples at the polar angles ``angles_deg`` of one revolution (in the order travelled), on the ellipse of
+    semi-axes ``radius_x_m``, ``radius_y_m``; each axis reads half its backlash behind its drive (against the
+    travel), and ``noise_m`` is added to the radius."""
+    angles = np.radians(np.sort(np.asarray(angles_deg, dtype=float)))
+    t = angles / OMEGA
+    phi = direction * angles
+    radial = np.zeros(angles.size) if noise_m is None else np.asarray(noise_m, dtype=float)
+    x = (radius_x_m + radial) * np.cos(phi)
+    y = (radius_y_m + radial) * np.sin(phi)
+    travel_x, travel_y = -np.sign(np.sin(phi)) * direction, np.sign(np.cos(phi)) * direction
+    x = x - 0.5 * backlash_m[0] * travel_x
+    y = y - 0.5 * backlash_m[1] * travel_y
+    return CircleTrace(t, x, y, direction, FEED)
+
+
+def outside_zones(n: int) -> np.ndarray:
+    """``n`` angles [deg] none of which lies within 3 deg before or 30 deg after an axis reversal (along either
+    travel: 33-57 deg past each quarter)."""
+    per_quarter = -(-n // 4)
+    quarter = np.linspace(36.0, 54.0, per_quarter)
+    return np.concatenate([quarter + 90.0 * k for k in range(4)])[:n]
+
+
+def test_a_trace_of_sixteen_samples_is_enough_and_eight_outside_the_zones_are():
+    """CCW: 16 samples, 8 of them 5-25 deg after a reversal (inside the default zones); CW: 40 samples outside
+    them. 8 + 40 = 48 = 4 x (5 + 5 + 2) fitted numbers: the fit runs, and on round paths it leaves nothing."""
+    inside = np.concatenate([np.array([8.0, 22.0]) + 90.0 * k for k in range(4)])
+    ccw = ring(1, np.concatenate([inside, outside_zones(8)]))
+    assert ccw.t_s.size == 16
+    cw = ring(-1, outside_zones(40))
+    d = diagnose([cw, ccw], NOMINAL)
+    assert d.residual_rms_um == pytest.approx(0.0, abs=1e-6)
+    assert d.backlash_x_um == pytest.approx(0.0, abs=1e-6) and d.backlash_y_um == pytest.approx(0.0, abs=1e-6)
+    assert d.centre_offset_um["ccw"] == pytest.approx([0.0, 0.0], abs=1e-6)
+    # seven outside the zones in one direction are too few, however many the other has
+    seven = ring(1, np.concatenate([inside, np.array([9.0]), outside_zones(7)]))
+    assert seven.t_s.size == 16
+    with pytest.raises(ValueError, match="leave too few samples to fit"):
+        diagnose([ring(-1, outside_zones(41)), seven], NOMINAL)
+    # 15 samples are too few for a trace at all
+    with pytest.raises(ValueError, match="at least 16 samples per direction"):
+        diagnose([cw, ring(1, outside_zones(15))], NOMINAL)
+
+
+@pytest.mark.parametrize("cyclic_period_m, fitted", [(None, 12), (0.005, 16)])
+def test_four_samples_per_fitted_number_are_needed_outside_the_zones(cyclic_period_m, fitted):
+    """Both directions: 5 numbers per ellipse, 2 lost motions, 4 more with a cyclic error: 4 x 12 = 48 or
+    4 x 16 = 64 samples outside the zones are enough, one fewer is not."""
+    half = 2 * fitted
+    d = diagnose([ring(-1, outside_zones(half)), ring(1, outside_zones(half))], NOMINAL,
+                 cyclic_period_m=cyclic_period_m)
+    assert d.residual_rms_um == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match=r"reversal zones \(-3 to \+30 deg\) leave too few samples"):
+        diagnose([ring(-1, outside_zones(half)), ring(1, outside_zones(half - 1))], NOMINAL,
+                 cyclic_period_m=cyclic_period_m)
+
+
+@pytest.mark.parametrize("cyclic_period_m, fitted", [(None, 7), (0.005, 11)])
+def test_one_direction_needs_four_samples_per_fitted_number(cyclic_period_m, fitted):
+    n = 4 * fitted
+    d = diagnose([ring(1, outside_zones(n))], NOMINAL, cyclic_period_m=cyclic_period_m)
+    assert d.residual_rms_um == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match="leave too few samples to fit"):
+        diagnose([ring(1, outside_zones(n - 1))], NOMINAL, cyclic_period_m=cyclic_period_m)
+
+
+def quarter_periodic(seed: int, sigma_m: float, per_quarter: int = 900) -> np.ndarray:
+    """Radial noise that repeats every quarter turn (``4 * per_quarter`` samples a revolution)."""
+    return np.tile(sigma_m * np.random.default_rng(seed).standard_normal(per_quarter), 4)
+
+
+QUARTER_GRID_DEG = (np.arange(3600) + 0.5) * 0.1  # a grid the quarter turn maps onto itself
+
+
+def test_lost_motion_of_both_axes_is_read_exactly_when_the_path_is_round_outside_the_zones():
+    """Each axis reads 6 um (X) and 2.5 um (Y) behind its drive; the steps lie in the reversal zones, so the model
+    with these lost motions taken out is the round path itself."""
+    traces = [ring(d, QUARTER_GRID_DEG, backlash_m=(6e-6, 2.5e-6)) for d in (-1, 1)]
+    d = diagnose(traces, NOMINAL)
+    assert d.backlash_x_um == pytest.approx(6.0, rel=1e-9, abs=0)
+    assert d.backlash_y_um == pytest.approx(2.5, rel=1e-9, abs=0)
+    assert d.residual_rms_um == pytest.approx(0.0, abs=1e-7)
+
+
+def test_the_scaling_mismatch_of_an_exact_ellipse():
+    """X travels 3 um more and Y 3 um less than the radius: eps_x - eps_y = 6 um / 20 mm = 300 um/m."""
+    traces = [ring(d, QUARTER_GRID_DEG, radius_x_m=R + 3e-6, radius_y_m=R - 3e-6) for d in (-1, 1)]
+    d = diagnose(traces, NOMINAL)
+    assert d.scaling_mismatch_um_per_m == pytest.approx(6e-6 / R * 1e6, rel=1e-9, abs=0)
+    assert d.servo_mismatch_ms == pytest.approx(0.0, abs=1e-9)
+
+
+def linearised_std_um(traces, d, columns_of) -> np.ndarray:
+    """The standard deviations [um] of the linearised least squares: the residuals' columns per fitted number,
+    their normal matrix, scaled by the residuals' variance over the degrees of freedom."""
+    rows = []
+    for k, tr in enumerate(traces):
+        rows.append(columns_of(tr, k, len(traces)))
+    a = np.vstack(rows)
+    rms_m = d.residual_rms_um * 1e-6
+    variance = rms_m ** 2 * a.shape[0] / (a.shape[0] - a.shape[1])
+    return np.sqrt(np.diag(np.linalg.inv(a.T @ a)) * variance) * 1e6
+
+
+def test_lost_motion_uncertainties_are_those_of_the_linearised_fit_and_agree_across_the_axes():
+    """White radial noise of 0.2 um repeating every quarter turn, lost motions of 3 um on both axes. About a near
+    circle the residual of each point moves with the centre as (-cos, -sin), with the ellipse's shape as
+    (1, cos 2 phi, sin 2 phi) and with each lost motion as half its travel times the axis' direction cosine; the
+    fit's uncertainties are those of that linear problem (correlation length 1 for white noise), and by the quarter
+    turn symmetry X's and Y's figures are the same (to the fit's convergence)."""
+    traces = [ring(d, QUARTER_GRID_DEG, backlash_m=(3e-6, 3e-6), noise_m=quarter_periodic(5, 0.2e-6))
+              for d in (-1, 1)]
+    d = diagnose(traces, NOMINAL)
+    # the same to the fit's convergence (finite-difference Jacobians, about 1e-6 of the value here)
+    assert d.backlash_x_um == pytest.approx(d.backlash_y_um, rel=1e-5, abs=0)
+    sx, sy = d.uncertainty_um["backlash_x_um"], d.uncertainty_um["backlash_y_um"]
+    assert sx == pytest.approx(sy, rel=1e-3, abs=0)
+
+    def columns_of(tr, k, n_dir):
+        phi = np.arctan2(tr.y_m, tr.x_m)
+        reversals = circular._reversals(tr, OMEGA, circular.REVERSAL_ZONE_DEG)
+        use = reversals.use
+        block = np.zeros((phi.size, 5 * n_dir + 2))
+        block[:, 5 * k:5 * k + 5] = np.column_stack([-np.cos(phi), -np.sin(phi), np.ones_like(phi),
+                                                     np.cos(2 * phi), np.sin(2 * phi)])
+        block[:, 5 * n_dir] = 0.5 * reversals.travel_x * np.cos(phi)
+        block[:, 5 * n_dir + 1] = 0.5 * reversals.travel_y * np.sin(phi)
+        return block[use]
+
+    expected = linearised_std_um(traces, d, columns_of)
+    assert circular._correlation_length(np.random.default_rng(5).standard_normal(900)) == 1.0
+    assert sx == pytest.approx(expected[-2], rel=2e-3, abs=0)
+    assert sy == pytest.approx(expected[-1], rel=2e-3, abs=0)
+    assert 0.0 < sx < 0.2  # 0.2 um noise over thousands of points
