@@ -156,3 +156,89 @@ def test_lost_motion_uncertainties_are_those_of_the_linearised_fit_and_agree_acr
     assert sx == pytest.approx(expected[-2], rel=2e-3, abs=0)
     assert sy == pytest.approx(expected[-1], rel=2e-3, abs=0)
     assert 0.0 < sx < 0.2  # 0.2 um noise over thousands of points
+
+
+def test_a_cyclic_error_of_y_in_cosine_and_sine_is_read_at_its_amplitude():
+    """Y reads 0.6 um cos + 0.3 um sin of 2 pi y / 5 mm too far (X is right): its amplitude is hypot(0.6, 0.3)."""
+    period = 0.005
+    traces = []
+    for direction in (-1, 1):
+        tr = ring(direction, QUARTER_GRID_DEG)
+        wy = 2 * math.pi * tr.y_m / period
+        traces.append(CircleTrace(tr.t_s, tr.x_m, tr.y_m + 0.6e-6 * np.cos(wy) + 0.3e-6 * np.sin(wy), direction, FEED))
+    d = diagnose(traces, NOMINAL, cyclic_period_m=period)
+    assert d.cyclic_error_y_um == pytest.approx(math.hypot(0.6, 0.3), rel=2e-3, abs=0)
+    assert d.cyclic_error_x_um == pytest.approx(0.0, abs=2e-3)
+    assert d.residual_rms_um < 2e-3
+
+
+def test_the_reversal_zones_follow_each_axis_own_reversal():
+    """Y leads X by 10 deg (y = R sin(phi + 10 deg)): X reverses at 0 and 180 deg, Y at 80 and 260 deg, and the
+    zones span 3 deg before to 30 deg after each, along the travel."""
+    phi = np.radians(QUARTER_GRID_DEG)
+    lead = math.radians(10.0)
+    trace = CircleTrace(phi / OMEGA, R * np.cos(phi), R * np.sin(phi + lead), 1, FEED)
+    rev = circular._reversals(trace, OMEGA, (3.0, 30.0))
+    np.testing.assert_array_equal(rev.travel_x, -np.sign(np.sin(phi)))
+    np.testing.assert_array_equal(rev.travel_y, np.sign(np.cos(phi + lead)))
+    degrees = QUARTER_GRID_DEG
+    in_zone = np.zeros(degrees.size, dtype=bool)
+    for reversal in (0.0, 180.0, 80.0, 260.0):
+        past = np.mod(degrees - reversal + 90.0, 180.0) - 90.0
+        in_zone |= (past >= -3.0) & (past <= 30.0)
+    np.testing.assert_array_equal(rev.use, ~in_zone)
+
+
+# -- the spikes: which samples make a spike's length ---------------------------------------------------------------
+def spike_at_zero(residual_of_past, step_deg: float = 0.1) -> circular.ReversalSpike:
+    """The spike after X's reversal at 0 deg of a CCW round path sampled every ``step_deg`` (half a step off the
+    reversal), whose residual is ``residual_of_past(past_deg)`` within 45 deg after that reversal and 0 elsewhere."""
+    angles = (np.arange(round(360.0 / step_deg)) + 0.5) * step_deg
+    trace = ring(1, angles)
+    past = np.where(angles < 180.0, angles, angles - 360.0)
+    residual = np.where((past > 0) & (past < 45.0), residual_of_past(past), 0.0)
+    spikes = circular._spikes(trace, np.radians(angles), residual)
+    assert (spikes[0].axis, spikes[0].angle_deg) == ("x", 0.0)
+    return spikes[0]
+
+
+def test_a_spike_is_the_run_of_samples_around_its_peak_down_to_half_its_height():
+    """3 um from 1.05 to 2.95 deg, a gap of 1.5 deg, then the 4 um peak at 4.45 deg followed by exactly half of it
+    (2 um) up to 6.45 deg: the spike is the second run alone, 4.45 to 6.45 deg plus one step."""
+    def residual(past):
+        r = np.where((past > 1.0) & (past < 3.0), 3e-6, 0.0)
+        r = np.where((past > 4.4) & (past < 4.5), 4e-6, r)
+        return np.where((past > 4.5) & (past < 6.5), 2e-6, r)
+    spike = spike_at_zero(residual)
+    assert spike.height_um == pytest.approx(4.0, rel=1e-12, abs=0)
+    assert spike.length_deg == pytest.approx(6.45 - 4.45 + 0.1, rel=1e-9, abs=0)
+    period_s = 2 * math.pi * R / FEED
+    assert spike.length_ms == pytest.approx(spike.length_deg / 360.0 * period_s * 1e3, rel=1e-9, abs=0)
+
+
+def test_a_spike_whose_peak_ends_its_run():
+    """Half the height from 1.05 to 2.95 deg, then 4.45 to 6.35 deg, then the peak at 6.45 deg: the second run."""
+    def residual(past):
+        r = np.where((past > 1.0) & (past < 3.0), 2e-6, 0.0)
+        r = np.where((past > 4.4) & (past < 6.4), 2e-6, r)
+        return np.where((past > 6.4) & (past < 6.5), 4e-6, r)
+    assert spike_at_zero(residual).length_deg == pytest.approx(6.45 - 4.45 + 0.1, rel=1e-9, abs=0)
+
+
+def test_samples_a_step_and_a_half_apart_are_two_runs_when_sampled_coarsely():
+    """Sampled every degree, the runs break where samples above half the height lie more than 1.5 steps apart:
+    0.5-2.5 deg, one sample below, then 4.5-5.5 deg with the peak. The spike is 4.5 to 5.5 deg plus a step."""
+    def residual(past):
+        r = np.where((past > 0) & (past < 3.0), 3e-6, 0.0)
+        return np.where((past > 4.0) & (past < 6.0), 4e-6, r)
+    spike = spike_at_zero(residual, step_deg=1.0)
+    assert spike.length_deg == pytest.approx(5.5 - 4.5 + 1.0, rel=1e-9, abs=0)
+
+
+def test_a_spike_at_the_floor_has_a_length_and_one_just_below_has_none():
+    at_floor = circular.SPIKE_FLOOR_UM / 1e6
+    assert at_floor * 1e6 == circular.SPIKE_FLOOR_UM  # exactly at it
+    spike = spike_at_zero(lambda past: np.where((past > 2.0) & (past < 3.0), at_floor, 0.0))
+    assert spike.length_deg == pytest.approx(1.0, rel=1e-9, abs=0)
+    below = spike_at_zero(lambda past: np.where((past > 2.0) & (past < 3.0), at_floor * (1 - 5e-7), 0.0))
+    assert below.length_deg == 0.0 and below.length_ms == 0.0
