@@ -1,0 +1,79 @@
+"""The estimators where their rules and numerics decide: the matrix exponential of a diagonal matrix against
+``exp`` of its entries at norms where a shorter Taylor series would show, the weighted friction fit with a
+Stribeck rise against scipy's ``curve_fit`` on the same weighted problem, a resonance above the excited band
+(refused with its reason), and a response that leads (no negative dead time)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import curve_fit
+
+import test_estimators_fits as fits
+from cosim.identification import estimators as est
+from cosim.identification.estimators import FrequencyResponse, FrictionPoints
+
+
+@pytest.mark.parametrize("entries", [(-1.2, 0.3), (-10.0, 0.5), (-0.3, 0.2)])
+def test_the_matrix_exponential_of_a_diagonal_matrix_is_exp_of_its_entries(entries):
+    """Twelve Taylor terms after scaling to a norm of 1/4: the remainder is below 1e-17. At a norm of 1.2 (or a
+    scaled argument of 1.25) it would be about 1e-9, which this tolerance shows."""
+    m = np.diag(entries)
+    expected = np.diag([math.exp(e) for e in entries])
+    np.testing.assert_allclose(est._expm(m), expected, rtol=1e-13, atol=0)
+
+
+def stribeck(v, f0, fc, b, ds, vs):
+    return f0 + np.sign(v) * (fc + ds / (1 + (np.abs(v) / vs) ** 2)) + b * v
+
+
+def test_a_stribeck_fit_of_points_of_unequal_uncertainty_is_the_weighted_least_squares():
+    """Points with uncertainties of 0.05-0.4 N (above the fit's floor): the fitted curve, static friction
+    ``F_c + dF_s``, the Stribeck velocity and their deviations are those of scipy's weighted least squares of the
+    same model (``curve_fit``, its covariance scaled by the residuals, propagated to ``F_c + dF_s``)."""
+    v = fits.V
+    rng = np.random.default_rng(11)
+    sigma = np.where(np.abs(v) < 3e-3, 0.4, 0.05)
+    truth = (0.7, 12.0, 150.0, 6.0, 2e-3)
+    force = stribeck(v, *truth) + sigma * rng.standard_normal(v.size)
+    fit = est.fit_friction(FrictionPoints(v.copy(), force, sigma))
+    assert fit.static is not None and fit.stribeck_velocity is not None
+    q, cov = curve_fit(stribeck, v, force, p0=truth, sigma=sigma, absolute_sigma=False)
+    np.testing.assert_allclose([fit.offset.value, fit.coulomb.value, fit.viscous.value], q[:3], rtol=1e-6)
+    assert fit.static.value == pytest.approx(q[1] + q[3], rel=1e-6, abs=0)
+    assert fit.stribeck_velocity.value == pytest.approx(q[4], rel=1e-5, abs=0)
+    std = np.sqrt(np.diag(cov))
+    np.testing.assert_allclose([fit.offset.std, fit.coulomb.std, fit.viscous.std], std[:3], rtol=1e-3)
+    static_std = math.sqrt(cov[1, 1] + cov[3, 3] + 2 * cov[1, 3])
+    assert fit.static.std == pytest.approx(static_std, rel=1e-3, abs=0)
+    assert fit.stribeck_velocity.std == pytest.approx(std[4], rel=1e-3, abs=0)
+
+
+def test_a_resonance_above_the_excited_band_is_refused_with_its_reason():
+    """The two-mass axis (resonance 101.8 Hz) excited up to 88 Hz: the lines below rise towards the resonance,
+    the two-mass fit finds it, and refuses it as lying outside the band."""
+    lines = fits.LINES_HZ[fits.LINES_HZ <= 90.0]
+    table, motor = fits.zoh(*fits.two_mass_axis(), f=lines)
+    rng = np.random.default_rng(0)
+    std = np.full(lines.size, fits.SIGMA)
+    frf = FrequencyResponse(lines, fits.noisy(table, rng), std, fits.noisy(motor, rng), std)
+    d = est.fit_dynamics(frf, fits.K, fits.LEAD, fits.B, fits.STEP_S)
+    assert d.fitted_band_Hz == (lines[0], lines[-1]) == (4.0, 88.0)
+    f_r, _ = fits.true_mode()
+    rejected = {c["name"]: c["rejected"] for c in d.candidates}
+    for name in ("two-mass", "two-mass + dead time"):
+        reason = rejected[name]
+        assert reason.startswith("its resonance (") and reason.endswith(" Hz) lies outside the excited band (4-88 Hz)")
+        assert float(reason.split("(")[1].split(" Hz")[0]) == pytest.approx(f_r, rel=2e-3)
+    assert not d.structure.startswith("two-mass")
+
+
+def test_a_response_that_leads_gets_no_negative_dead_time():
+    """Half a step of advance on the two-mass axis: the dead time is bounded at zero, so the fit with a dead time
+    ends at the fit without one (the same residual)."""
+    d = est.fit_dynamics(fits.two_mass_frf(0, delay_steps=-0.5), fits.K, fits.LEAD, fits.B, fits.STEP_S)
+    rms = {c["name"]: c["rms_weighted_log_residual"] for c in d.candidates}
+    assert rms["two-mass + dead time"] == pytest.approx(rms["two-mass"], rel=1e-4, abs=0)
+    assert d.dead_time is None or d.dead_time.value >= 0.0
