@@ -114,24 +114,14 @@ def test_the_scaling_mismatch_of_an_exact_ellipse():
     assert d.servo_mismatch_ms == pytest.approx(0.0, abs=1e-9)
 
 
-def linearised_std_um(traces, d, columns_of) -> np.ndarray:
-    """The standard deviations [um] of the linearised least squares: the residuals' columns per fitted number,
-    their normal matrix, scaled by the residuals' variance over the degrees of freedom."""
-    rows = []
-    for k, tr in enumerate(traces):
-        rows.append(columns_of(tr, k, len(traces)))
-    a = np.vstack(rows)
-    rms_m = d.residual_rms_um * 1e-6
-    variance = rms_m ** 2 * a.shape[0] / (a.shape[0] - a.shape[1])
-    return np.sqrt(np.diag(np.linalg.inv(a.T @ a)) * variance) * 1e6
-
-
-def test_lost_motion_uncertainties_are_those_of_the_linearised_fit_and_agree_across_the_axes():
+def test_uncertainties_are_those_of_the_linearised_fit_and_agree_across_the_axes():
     """White radial noise of 0.2 um repeating every quarter turn, lost motions of 3 um on both axes. About a near
     circle the residual of each point moves with the centre as (-cos, -sin), with the ellipse's shape as
     (1, cos 2 phi, sin 2 phi) and with each lost motion as half its travel times the axis' direction cosine; the
-    fit's uncertainties are those of that linear problem (correlation length 1 for white noise), and by the quarter
-    turn symmetry X's and Y's figures are the same (to the fit's convergence)."""
+    fit's uncertainties are those of that linear problem (correlation length 1 for white noise): the lost
+    motions' directly, the servo mismatch ``-(a_ccw - a_cw) / (R w)`` and the scaling mismatch
+    ``2 (b_ccw + b_cw) / 2 / R`` from the sin 2 phi and cos 2 phi terms ``a``, ``b`` of each direction. By the
+    quarter-turn symmetry X's and Y's figures are the same (to the fit's convergence)."""
     traces = [ring(d, QUARTER_GRID_DEG, backlash_m=(3e-6, 3e-6), noise_m=quarter_periodic(5, 0.2e-6))
               for d in (-1, 1)]
     d = diagnose(traces, NOMINAL)
@@ -143,19 +133,80 @@ def test_lost_motion_uncertainties_are_those_of_the_linearised_fit_and_agree_acr
     def columns_of(tr, k, n_dir):
         phi = np.arctan2(tr.y_m, tr.x_m)
         reversals = circular._reversals(tr, OMEGA, circular.REVERSAL_ZONE_DEG)
-        use = reversals.use
         block = np.zeros((phi.size, 5 * n_dir + 2))
         block[:, 5 * k:5 * k + 5] = np.column_stack([-np.cos(phi), -np.sin(phi), np.ones_like(phi),
                                                      np.cos(2 * phi), np.sin(2 * phi)])
         block[:, 5 * n_dir] = 0.5 * reversals.travel_x * np.cos(phi)
         block[:, 5 * n_dir + 1] = 0.5 * reversals.travel_y * np.sin(phi)
-        return block[use]
+        return block[reversals.use]
 
-    expected = linearised_std_um(traces, d, columns_of)
+    a = np.vstack([columns_of(tr, k, len(traces)) for k, tr in enumerate(traces)])  # k = 0: CW, 1: CCW
+    rms_m = d.residual_rms_um * 1e-6
+    cov = np.linalg.inv(a.T @ a) * rms_m ** 2 * a.shape[0] / (a.shape[0] - a.shape[1])
     assert circular._correlation_length(np.random.default_rng(5).standard_normal(900)) == 1.0
-    assert sx == pytest.approx(expected[-2], rel=2e-3, abs=0)
-    assert sy == pytest.approx(expected[-1], rel=2e-3, abs=0)
+    assert sx == pytest.approx(math.sqrt(cov[10, 10]) * 1e6, rel=5e-4, abs=0)
+    assert sy == pytest.approx(math.sqrt(cov[11, 11]) * 1e6, rel=5e-4, abs=0)
     assert 0.0 < sx < 0.2  # 0.2 um noise over thousands of points
+    servo = np.zeros(12)
+    servo[[9, 4]] = -1.0 / (R * OMEGA), 1.0 / (R * OMEGA)
+    assert d.uncertainty_um["servo_mismatch_ms"] == pytest.approx(math.sqrt(servo @ cov @ servo) * 1e3, rel=1e-4,
+                                                                  abs=0)
+    scaling = np.zeros(12)
+    scaling[[3, 8]] = 1.0 / R
+    assert d.uncertainty_um["scaling_mismatch_um_per_m"] == pytest.approx(
+        math.sqrt(scaling @ cov @ scaling) * 1e6, rel=2e-3, abs=0)
+
+
+def test_the_centre_offsets_are_from_a_nominal_centre_off_the_origin():
+    """Round paths about (10 mm + 3 um, -20 mm - 4 um) against a nominal circle about (10 mm, -20 mm)."""
+    nominal = Circle(0.01, -0.02, R)
+    traces = []
+    for direction in (-1, 1):
+        tr = ring(direction, QUARTER_GRID_DEG)
+        traces.append(CircleTrace(tr.t_s, tr.x_m + 0.01 + 3e-6, tr.y_m - 0.02 - 4e-6, direction, FEED))
+    d = diagnose(traces, nominal)
+    assert d.lsc_centre_offset_x_um == pytest.approx(3.0, abs=1e-6)
+    assert d.lsc_centre_offset_y_um == pytest.approx(-4.0, abs=1e-6)
+    for name in ("cw", "ccw"):
+        assert d.centre_offset_um[name] == pytest.approx([3.0, -4.0], abs=1e-6)
+    assert d.residual_rms_um == pytest.approx(0.0, abs=1e-6)
+
+
+# -- the radius on the hysteresis grid ------------------------------------------------------------------------------
+def test_a_sample_a_whole_turn_after_the_first_starts_the_next_revolution():
+    """Two revolutions sampled every 0.1 deg from 0 deg, and the sample at 720 deg: the second revolution (2 um
+    out) peaks sharply at 0 deg (1 um over 0.1 deg on each side). At 0 deg the radius is the mean of the two
+    revolutions' samples there, each revolution starting with its own sample at a whole turn."""
+    k = np.arange(7201)
+    angles = np.radians(0.1 * k)
+    second = (k >= 3600) & (k < 7200)
+    radius = R + np.where(second, 2e-6, 0.0) + np.where(k == 3600, 1e-6, 0.0)
+    trace = CircleTrace(angles / OMEGA, radius * np.cos(angles), radius * np.sin(angles), 1, FEED)
+    grid = np.radians([0.0, 90.0])
+    profile = circular.radius_on_grid_m(trace, (0.0, 0.0), grid)
+    # the third "revolution" is the last sample alone: fewer than 8 samples, left out
+    np.testing.assert_allclose(profile, [R + 0.5 * (2e-6 + 1e-6), R + 1e-6], rtol=0, atol=1e-15)
+
+
+def test_eight_samples_make_a_revolution_and_seven_do_not():
+    angles = np.radians(np.arange(8) * 45.0 + 10.0)
+    radius = R + 1e-6 * np.arange(8)
+    trace = CircleTrace(angles / OMEGA, radius * np.cos(angles), radius * np.sin(angles), 1, FEED)
+    profile = circular.radius_on_grid_m(trace, (0.0, 0.0), np.radians([10.0, 55.0]))
+    np.testing.assert_allclose(profile, [R, R + 1e-6], rtol=0, atol=1e-15)
+    short = CircleTrace(trace.t_s[:7], trace.x_m[:7], trace.y_m[:7], 1, FEED)
+    with pytest.raises(ValueError, match="no revolution"):
+        circular.radius_on_grid_m(short, (0.0, 0.0), np.radians([10.0]))
+
+
+def test_the_radius_between_the_last_and_the_first_sample_wraps_around_the_turn():
+    """Samples at 0.05-359.95 deg of R + 10 um sin(phi): at 0 deg the radius is interpolated between the
+    samples at -0.05 and +0.05 deg, R exactly (not the first sample's, held)."""
+    angles = np.radians(QUARTER_GRID_DEG)
+    radius = R + 10e-6 * np.sin(angles)
+    trace = CircleTrace(angles / OMEGA, radius * np.cos(angles), radius * np.sin(angles), 1, FEED)
+    profile = circular.radius_on_grid_m(trace, (0.0, 0.0), np.array([0.0]))
+    assert profile[0] == pytest.approx(R, rel=0, abs=1e-15)
 
 
 def test_a_cyclic_error_of_y_in_cosine_and_sine_is_read_at_its_amplitude():
