@@ -77,3 +77,42 @@ def test_a_response_that_leads_gets_no_negative_dead_time():
     rms = {c["name"]: c["rms_weighted_log_residual"] for c in d.candidates}
     assert rms["two-mass + dead time"] == pytest.approx(rms["two-mass"], rel=1e-4, abs=0)
     assert d.dead_time is None or d.dead_time.value >= 0.0
+
+
+def two_mass(jm, m, ks, cs, ct):
+    """The test module's two-mass axis with other numbers (the same equations of motion)."""
+    L, b = fits.LEAD, fits.B
+    a = np.array([[0, 1, 0, 0], [-ks * L * L / jm, -(b + cs * L * L) / jm, ks * L / jm, cs * L / jm], [0, 0, 0, 1],
+                  [ks * L / m, cs * L / m, -ks / m, -(cs + ct) / m]], dtype=float)
+    return a, np.array([0.0, fits.K / jm, 0.0, 0.0]), np.array([[0, 0, 1.0, 0], [L, 0, 0, 0]])
+
+
+def test_the_two_mass_fit_of_a_heavy_table_reaches_the_least_squares_optimum():
+    """A table four times heavier (80 kg: 40 % of the inertia; resonance 61 Hz), where the fit's starts lie
+    farther from the answer: its weighted residual is the minimum of the same weighted log-response problem,
+    solved here from the truth in the axis' own numbers (motor inertia, table mass, screw stiffness and damping,
+    table damper) with scipy's ZOH."""
+    truth = np.array([fits.JM, 80.0, fits.KS, fits.CS, fits.CT])
+    rng = np.random.default_rng(0)
+    table, motor = fits.zoh(*two_mass(*truth))
+    std = np.full(fits.LINES_HZ.size, fits.SIGMA)
+    frf = FrequencyResponse(fits.LINES_HZ, fits.noisy(table, rng), std, fits.noisy(motor, rng), std)
+    d = est.fit_dynamics(frf, fits.K, fits.LEAD, fits.B, fits.STEP_S)
+    assert d.structure == "two-mass"
+
+    def residuals(log_q):
+        model = fits.zoh(*two_mass(*np.exp(log_q)))
+        parts = []
+        for g, measured in zip(model, (frf.table, frf.motor)):
+            r = np.log(g / measured)
+            parts += [r.real / fits.SIGMA, (np.mod(r.imag + math.pi, 2 * math.pi) - math.pi) / fits.SIGMA]
+        return np.concatenate(parts)
+
+    from scipy.optimize import least_squares
+    best = least_squares(residuals, np.log(truth), xtol=1e-12, ftol=1e-12)
+    # the estimator's fits end by scipy's default ftol (a cost change below 1e-8 of itself), which on this
+    # narrow valley is 1.5e-4 above the minimum in RMS; a start that ends in another valley is 4e-3 or more above
+    assert d.rms_log_residual == pytest.approx(math.sqrt(np.mean(best.fun ** 2)), rel=5e-4, abs=0)
+    jm, m, ks, cs, _ = np.exp(best.x)
+    for estimate, optimum in ((d.J, jm + m * fits.LEAD ** 2), (d.moving_mass, m), (d.screw_stiffness, ks)):
+        assert abs(estimate.value - optimum) < 0.5 * estimate.std, (estimate, optimum)
