@@ -293,3 +293,55 @@ def test_a_spike_at_the_floor_has_a_length_and_one_just_below_has_none():
     assert spike.length_deg == pytest.approx(1.0, rel=1e-9, abs=0)
     below = spike_at_zero(lambda past: np.where((past > 2.0) & (past < 3.0), at_floor * (1 - 5e-7), 0.0))
     assert below.length_deg == 0.0 and below.length_ms == 0.0
+
+
+# -- the least-squares circle -------------------------------------------------------------------------------------
+def test_the_least_squares_circle_of_three_points_is_their_circumcircle():
+    """(0, 0), (4, 0), (0, 3) mm: the hypotenuse is a diameter, centre (2, 1.5) mm, radius 2.5 mm."""
+    c = circular.least_squares_circle(np.array([0.0, 4e-3, 0.0]), np.array([0.0, 0.0, 3e-3]))
+    assert (c.centre_x_m, c.centre_y_m, c.radius_m) == pytest.approx((2e-3, 1.5e-3, 2.5e-3), rel=1e-12, abs=0)
+
+
+def test_the_least_squares_circle_of_a_short_noisy_arc_is_the_minimum_of_the_radial_deviations():
+    """200 points on 60 deg of a 20 mm circle about (3, -4) mm with 0.5 um of radial noise: the centre and radius
+    minimise the sum of squared radial deviations (scipy's least squares, from the true circle, to 1e-15)."""
+    from scipy.optimize import least_squares
+    rng = np.random.default_rng(3)
+    phi = np.radians(np.linspace(10.0, 70.0, 200))
+    r = R + 0.5e-6 * rng.standard_normal(phi.size)
+    x, y = 3e-3 + r * np.cos(phi), -4e-3 + r * np.sin(phi)
+    c = circular.least_squares_circle(x, y)
+    ref = least_squares(lambda p: np.hypot(x - p[0], y - p[1]) - p[2], [3e-3, -4e-3, R], xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15, x_scale=[1e-3, 1e-3, 1e-3])
+    np.testing.assert_allclose([c.centre_x_m, c.centre_y_m, c.radius_m], ref.x, rtol=0, atol=1e-12)
+
+
+# -- squareness and cyclic error where the model is exact ----------------------------------------------------------
+def test_the_squareness_of_a_sheared_round_path_is_its_shear():
+    """The Y axis leans by 50 urad: (x, y) = (X + sin(g) Y, cos(g) Y) of a round path in both directions."""
+    gamma = 50e-6
+    traces = []
+    for direction in (-1, 1):
+        tr = ring(direction, QUARTER_GRID_DEG)
+        traces.append(CircleTrace(tr.t_s, tr.x_m + math.sin(gamma) * tr.y_m, math.cos(gamma) * tr.y_m, direction,
+                                  FEED))
+    d = diagnose(traces, NOMINAL)
+    assert d.squareness_um_per_m == pytest.approx(gamma * 1e6, rel=1e-9, abs=0)
+
+
+def test_cyclic_errors_of_both_axes_that_the_model_holds_exactly():
+    """Each axis reads a cyclic error of its own reading (X: 0.7 cos + 0.4 sin, Y: 0.5 cos - 0.2 sin um over 5 mm),
+    the readings solved here so that the reading minus its error is the round path: the amplitudes are exact."""
+    period = 0.005
+    traces = []
+    for direction in (-1, 1):
+        tr = ring(direction, QUARTER_GRID_DEG)
+        x, y = tr.x_m.copy(), tr.y_m.copy()
+        for _ in range(60):  # x = X + e(x): a contraction (|e'| <= 2 pi 0.8 um / 5 mm)
+            wx, wy = 2 * math.pi * x / period, 2 * math.pi * y / period
+            x = tr.x_m + 0.7e-6 * np.cos(wx) + 0.4e-6 * np.sin(wx)
+            y = tr.y_m + 0.5e-6 * np.cos(wy) - 0.2e-6 * np.sin(wy)
+        traces.append(CircleTrace(tr.t_s, x, y, direction, FEED))
+    d = diagnose(traces, NOMINAL, cyclic_period_m=period)
+    assert d.cyclic_error_x_um == pytest.approx(math.hypot(0.7, 0.4), rel=1e-9, abs=0)
+    assert d.cyclic_error_y_um == pytest.approx(math.hypot(0.5, 0.2), rel=1e-9, abs=0)
