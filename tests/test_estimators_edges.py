@@ -116,3 +116,22 @@ def test_the_two_mass_fit_of_a_heavy_table_reaches_the_least_squares_optimum():
     jm, m, ks, cs, _ = np.exp(best.x)
     for estimate, optimum in ((d.J, jm + m * fits.LEAD ** 2), (d.moving_mass, m), (d.screw_stiffness, ks)):
         assert abs(estimate.value - optimum) < 0.5 * estimate.std, (estimate, optimum)
+
+
+@pytest.mark.parametrize("vs, rise, resolved", [(1.6e-2, 2.0, True), (2e-3, 0.5, False)])
+def test_a_stribeck_rise_is_kept_by_its_criteria_computed_independently(vs, rise, resolved):
+    """The rules, with the rise's and the velocity's deviations from curve_fit of the same weighted model: a rise
+    between 3 and 4 of its deviations with a velocity known to 18 % is kept; one above 3 deviations whose
+    velocity is known only to 57 % (more than half itself) is not."""
+    points = fits.friction_points(1, Fs=12.0 + rise, vs=vs, sigma=0.2)
+    q, cov = curve_fit(stribeck, fits.V, points.force_N, p0=(0.7, 12.0, 150.0, rise, vs), sigma=points.force_std_N)
+    ratio, vs_rel = q[3] / math.sqrt(cov[3, 3]), math.sqrt(cov[4, 4]) / q[4]
+    if resolved:
+        assert 3.0 < ratio < 4.0 and vs_rel < 0.5
+    else:
+        assert ratio > 3.0 and 0.5 < vs_rel < 1.5
+    assert 0.3 * np.abs(fits.V).min() <= q[4] <= np.abs(fits.V).max()
+    fit = est.fit_friction(points)
+    assert (fit.static is not None) is resolved
+    if resolved:
+        assert fit.static.value == pytest.approx(q[1] + q[3], rel=1e-5, abs=0)
