@@ -135,3 +135,18 @@ def test_a_stribeck_rise_is_kept_by_its_criteria_computed_independently(vs, rise
     assert (fit.static is not None) is resolved
     if resolved:
         assert fit.static.value == pytest.approx(q[1] + q[3], rel=1e-5, abs=0)
+
+
+def test_a_stribeck_rise_that_does_not_halve_the_misfit_is_not_kept():
+    """64 jogs with 0.2 N of noise and a rise of 0.7 N: 3.6 deviations, its velocity known to 27 %, but the
+    Stribeck terms leave 64 % of the misfit of the curve without them (computed here): not kept."""
+    speeds = np.geomspace(5e-4, 6.4e-2, 32)
+    v = np.concatenate([speeds, -speeds])
+    force = stribeck(v, 0.7, 12.0, 150.0, 0.7, 1.6e-2) + 0.2 * np.random.default_rng(7).standard_normal(v.size)
+    sigma = np.full(v.size, 0.2)
+    q, cov = curve_fit(stribeck, v, force, p0=(0.7, 12.0, 150.0, 0.7, 1.6e-2), sigma=sigma)
+    a = np.column_stack([np.ones_like(v), np.sign(v), v])
+    plain = np.linalg.lstsq(a, force, rcond=None)[0]
+    misfit = np.sum((stribeck(v, *q) - force) ** 2) / np.sum((a @ plain - force) ** 2)
+    assert q[3] / math.sqrt(cov[3, 3]) > 3.0 and math.sqrt(cov[4, 4]) / q[4] < 0.5 and 0.5 < misfit < 0.7
+    assert est.fit_friction(FrictionPoints(v, force, sigma)).static is None
