@@ -150,3 +150,17 @@ def test_a_stribeck_rise_that_does_not_halve_the_misfit_is_not_kept():
     misfit = np.sum((stribeck(v, *q) - force) ** 2) / np.sum((a @ plain - force) ** 2)
     assert q[3] / math.sqrt(cov[3, 3]) > 3.0 and math.sqrt(cov[4, 4]) / q[4] < 0.5 and 0.5 < misfit < 0.7
     assert est.fit_friction(FrictionPoints(v, force, sigma)).static is None
+
+
+def test_a_rigid_axis_with_a_motor_encoder_models_both_channels():
+    """On a rigid axis the motor encoder reads the table's response (lead theta = s)."""
+    g = fits.zoh(*fits.rigid_axis())[0]
+    rng = np.random.default_rng(1)
+    std = np.full(fits.LINES_HZ.size, fits.SIGMA)
+    frf = FrequencyResponse(fits.LINES_HZ, fits.noisy(g, rng), std, fits.noisy(g, rng), std)
+    d = est.fit_dynamics(frf, fits.K, fits.LEAD, fits.B, fits.STEP_S)
+    assert d.structure == "rigid"
+    table, motor = d.model(fits.LINES_HZ)
+    np.testing.assert_array_equal(motor, table)
+    np.testing.assert_allclose(table, g, rtol=0.01)
+
