@@ -88,10 +88,24 @@ def _source(module: str) -> Path:
 
 
 # -- Python: mutmut in a scratch copy ----------------------------------------------------------------------------------
+def _ignore_for_copy(top: Path):
+    """shutil.copytree's ignore: caches and mutmut's folder everywhere; run outputs (``results``, ``site``) only at
+    the top of the checkout, never a package of that name (``src/cosim/results``)."""
+    everywhere = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".git")
+
+    def ignore(directory: str, names: list[str]) -> set[str]:
+        skipped = set(everywhere(directory, names))
+        if Path(directory).resolve() == top.resolve():
+            skipped |= {name for name in names if name in ("results", "site")}
+        return skipped
+
+    return ignore
+
+
 def _scratch_copy() -> Path:
     """A copy of the checkout with one source tree, src/cosim (controllers and fmus inside it, as installed)."""
     root = Path(tempfile.mkdtemp(prefix="cosim-mutation-"))
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".git", "results", "site")
+    ignore = _ignore_for_copy(REPO)
     shutil.copytree(REPO / "src" / "cosim", root / "src" / "cosim", ignore=ignore)
     shutil.copytree(REPO / "controllers", root / "src" / "cosim" / "controllers", ignore=ignore)
     shutil.copytree(REPO / "fmus", root / "src" / "cosim" / "fmus", ignore=ignore)
@@ -255,8 +269,7 @@ def run_c(module: str, tests: list[str], limit: int | None, keep: bool, sample: 
     started = time.perf_counter()
     root = Path(tempfile.mkdtemp(prefix="cosim-mutation-c-"))
     try:
-        shutil.copytree(REPO, root / "repo", ignore=shutil.ignore_patterns(".git", "__pycache__", "results", "site",
-                                                                             "mutants"))
+        shutil.copytree(REPO, root / "repo", ignore=_ignore_for_copy(REPO))
         copy = root / "repo" / source.relative_to(REPO)
         t0 = time.perf_counter()
         if _c_verdict(root, module, tests, timeout_s=900.0) != "survived":
