@@ -10,6 +10,7 @@ import numpy as np
 from cosim.control.controller import Controller, Measurement, Reference
 from cosim.errors import FmuDiscard
 from cosim.plant import Plant
+from cosim.results.observer import Observer
 from cosim.trajectories.base import ReferenceSamples, Trajectory
 
 
@@ -123,3 +124,24 @@ class PdController(Controller):
             v_y = (meas.y - self.last[1]) / self.sample_time_s
         self.last = (meas.x, meas.y)
         return (self.kp * e_x - self.kd * v_x, self.kp * e_y - self.kd * v_y, e_x, e_y)
+
+
+class Keep(Observer):
+    """An observer that keeps a copy of every chunk and the outcome."""
+
+    def start(self, columns, total_steps):
+        self.columns, self.parts, self.total = list(columns), [], total_steps
+
+    def chunk(self, rows):
+        self.parts.append(rows.copy())
+
+    def finish(self, outcome):
+        self.outcome = outcome
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Every row kept, in order."""
+        return np.vstack(self.parts) if self.parts else np.zeros((0, len(self.columns)))
+
+    def col(self, name: str) -> np.ndarray:
+        return self.rows[:, self.columns.index(name)]

@@ -22,7 +22,7 @@ from cosim.master.algorithm import Master, SignalMap
 from cosim.master.runner import RunConfig, run
 from cosim.plants import mapped
 from cosim.plants.units import Affine
-from cosim.results.observer import Observer
+from fakes import Keep
 from plant_files import NOMINAL_TOML
 
 REPO = Path(__file__).resolve().parents[1]
@@ -356,14 +356,6 @@ def test_one_motor_angle_that_is_nan_leaves_the_observer_on_the_scales_as_in_pyt
     assert rows.shape[0] == 1 and "theta_y" in error
     columns = summary["columns"]
     assert np.isfinite(rows[0, columns.index("u_x")]) and np.isfinite(rows[0, columns.index("u_y")])
-
-
-class Keep(Observer):
-    def start(self, columns, total_steps):
-        self.parts = []
-
-    def chunk(self, rows):
-        self.parts.append(rows.copy())
 
 
 def test_conversions_with_offsets_are_applied_as_in_python(tmp_path, monkeypatch):

@@ -9,7 +9,10 @@ between, the last row read but not stepped, and the error columns of eq. 12 and 
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -22,6 +25,7 @@ from cosim.master.algorithm import (BLOCK_BYTES, Master, SignalMap, block_rows, 
 from cosim.master.manipulators import Manipulator, ParameterChanges, ValueChange
 from cosim.plant import Plant
 from cosim.trajectories.base import ReferenceSamples, Trajectory
+from fakes import Keep
 
 LEAD_M_PER_RAD = 0.01 / (2.0 * math.pi)
 
@@ -120,20 +124,6 @@ class Load(Manipulator):
     def fill(self, t_s, columns):
         columns["d_x"][:] = np.sin(t_s)
         columns["d_y"][:] = t_s ** 2
-
-
-class Keep:
-    def start(self, columns, total_steps):
-        self.columns, self.parts, self.total = list(columns), [], total_steps
-
-    def chunk(self, rows):
-        self.parts.append(rows.copy())
-
-    def finish(self, outcome):
-        self.outcome = outcome
-
-    def col(self, name):
-        return np.vstack(self.parts)[:, self.columns.index(name)]
 
 
 T0, H, STOP, PERIOD = 0.25, 0.002, 0.25 + 0.002 * 23, 3
@@ -384,48 +374,59 @@ def test_an_observer_that_cannot_write_loses_the_result_with_a_reason():
     assert outcome.steps == 23  # every row was stepped before the last write failed
 
 
-def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
-    import os
-    import signal as signals
+def sigint_to_self():
+    os.kill(os.getpid(), signal.SIGINT)
 
-    class Interrupts(Echo):
-        def update(self, t_s, ref, meas):
-            if t_s > T0 + 10.5 * H:
-                os.kill(os.getpid(), signals.SIGINT)
-            return super().update(t_s, ref, meas)
 
-    class StopsInObserver(Keep):
-        def chunk(self, rows):
-            super().chunk(rows)
-            if len(self.parts) == 2:
-                os.kill(os.getpid(), signals.SIGINT)
-
-    # Python's own handler, as in a shell's foreground (a background job may have SIGINT ignored, which the master
-    # then leaves alone)
-    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
+@contextlib.contextmanager
+def ctrl_c_as_in_a_shell():
+    """Python's own SIGINT handler inside the block, as in a shell's foreground (a background job may have SIGINT
+    ignored, which the master then leaves alone); a Ctrl-C that escapes the run fails the test."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        interrupted_runs(Interrupts, StopsInObserver)
+        yield
     except KeyboardInterrupt:
         pytest.fail("Ctrl-C escaped the run: its rows are lost")
     finally:
-        signals.signal(signals.SIGINT, previous)
+        signal.signal(signal.SIGINT, previous)
 
 
-def interrupted_runs(Interrupts, StopsInObserver):
-    import signal as signals
+class InterruptsAfter(Echo):
+    """Echo that sends Ctrl-C to the process in its first update after ``after_s``."""
 
-    keep = Keep()
-    outcome = Master(Drift(), H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
-                     start_time_s=T0, chunk_steps=4).run()
-    assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.272 s")
-    assert outcome.error.last_time_s == pytest.approx(0.272)
-    # the row the controller was interrupted in is kept (its outputs were read), not stepped
-    assert outcome.error.exit_code == 130 and len(keep.col("time")) == 12 and outcome.steps == 11
-    later = StopsInObserver()  # outside the stepping: the chunk in hand is recorded, then the run stops
-    outcome = Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
-                     start_time_s=T0, chunk_steps=4).run()
-    assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.264 s") and len(later.col("time")) == 8
-    assert signals.getsignal(signals.SIGINT) is signals.default_int_handler
+    def __init__(self, sample_time_s, nominal, after_s):
+        super().__init__(sample_time_s, nominal)
+        self.after_s = after_s
+
+    def update(self, t_s, ref, meas):
+        if t_s > self.after_s:
+            sigint_to_self()
+        return super().update(t_s, ref, meas)
+
+
+class InterruptsInSecondChunk(Keep):
+    """An observer that sends Ctrl-C to the process once it has the second chunk."""
+
+    def chunk(self, rows):
+        super().chunk(rows)
+        if len(self.parts) == 2:
+            sigint_to_self()
+
+
+def test_ctrl_c_stops_the_python_loop_at_once_and_keeps_the_rows_before():
+    with ctrl_c_as_in_a_shell():
+        keep = Keep()
+        outcome = Master(Drift(), H, STOP, InterruptsAfter(H, NominalPlant.canonical(), T0 + 10.5 * H), Arc(),
+                         [Load()], [keep], start_time_s=T0, chunk_steps=4).run()
+        assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.272 s")
+        assert outcome.error.last_time_s == pytest.approx(0.272)
+        # the row the controller was interrupted in is kept (its outputs were read), not stepped
+        assert outcome.error.exit_code == 130 and len(keep.col("time")) == 12 and outcome.steps == 11
+        later = InterruptsInSecondChunk()  # outside the stepping: the chunk in hand is recorded, then the run stops
+        outcome = Master(Drift(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
+                         start_time_s=T0, chunk_steps=4).run()
+        assert str(outcome.error).startswith("interrupted (Ctrl-C) at t = 0.264 s") and len(later.col("time")) == 8
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_outputs_in_any_order_and_a_single_motor_angle():
@@ -534,38 +535,18 @@ def test_a_second_ctrl_c_while_the_first_unwinds_only_marks_the_run_interrupted(
 def test_ctrl_c_in_the_middle_of_a_chunk_stops_at_that_row_and_after_a_chunk_at_its_end():
     """In the Python loop the interrupted row (10, inside the chunk of rows 8-11) is the last kept, read but not
     stepped; a Ctrl-C in an observer lets the chunk in hand (rows 4-7) be recorded and stepped, then stops."""
-    import os
-    import signal as signals
-
-    class Interrupts(Echo):
-        def update(self, t_s, ref, meas):
-            if t_s > T0 + 9.5 * H:
-                os.kill(os.getpid(), signals.SIGINT)
-            return super().update(t_s, ref, meas)
-
-    class StopsInObserver(Keep):
-        def chunk(self, rows):
-            super().chunk(rows)
-            if len(self.parts) == 2:
-                os.kill(os.getpid(), signals.SIGINT)
-
-    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
-    try:
+    with ctrl_c_as_in_a_shell():
         plant, keep = Drift(), Keep()
-        outcome = Master(plant, H, STOP, Interrupts(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
-                         start_time_s=T0, chunk_steps=4).run()
+        outcome = Master(plant, H, STOP, InterruptsAfter(H, NominalPlant.canonical(), T0 + 9.5 * H), Arc(), [Load()],
+                         [keep], start_time_s=T0, chunk_steps=4).run()
         assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {T0 + 10 * H:.9g} s")
         assert len(keep.col("time")) == 11 and outcome.steps == 10 and len(plant.steps) == 10
         assert outcome.last_time_s == pytest.approx(T0 + 10 * H, rel=1e-12, abs=0)
-        plant, later = Drift(), StopsInObserver()
+        plant, later = Drift(), InterruptsInSecondChunk()
         outcome = Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [later],
                          start_time_s=T0, chunk_steps=4).run()
         assert len(later.col("time")) == 8 and outcome.steps == 7 and len(plant.steps) == 8
         assert outcome.last_time_s == pytest.approx(T0 + 7 * H, rel=1e-12, abs=0)
-    except KeyboardInterrupt:
-        pytest.fail("Ctrl-C escaped the run: its rows are lost")
-    finally:
-        signals.signal(signals.SIGINT, previous)
 
 
 def test_changes_at_consecutive_steps_are_each_applied_before_their_own_step():
@@ -618,18 +599,12 @@ def test_a_full_disk_reports_the_last_time_whose_rows_were_handed_over():
     assert outcome.error.last_time_s == pytest.approx(T0 + 9 * H, rel=1e-12, abs=0)  # rows 0-9 were handed over
 
 
-def sigint_to_self():
-    import os
-    import signal as signals
-
-    os.kill(os.getpid(), signals.SIGINT)
 
 
 @pytest.mark.parametrize("when", ["start", "close"])
 def test_ctrl_c_while_the_plant_starts_or_closes_ends_the_run_interrupted_with_its_rows(when):
     """Before the first chunk (the FMU instantiating) and after the last (the FMU freed) Ctrl-C only marks the run
     interrupted: the first chunk (rows 0-3) is stepped and kept, or every row is."""
-    import signal as signals
 
     class Interrupting(Drift):
         def start(self, start_time_s, stop_time_s, parameters):
@@ -642,15 +617,10 @@ def test_ctrl_c_while_the_plant_starts_or_closes_ends_the_run_interrupted_with_i
             if when == "close":
                 sigint_to_self()
 
-    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
-    try:
+    with ctrl_c_as_in_a_shell():
         keep = Keep()
         outcome = Master(Interrupting(), H, STOP, Echo(H, NominalPlant.canonical()), Arc(), [Load()], [keep],
                          start_time_s=T0, chunk_steps=4).run()
-    except KeyboardInterrupt:
-        pytest.fail("Ctrl-C escaped the run: its rows are lost")
-    finally:
-        signals.signal(signals.SIGINT, previous)
     rows = 4 if when == "start" else 24
     t_s = T0 + (rows - 1) * H
     assert str(outcome.error).startswith(f"interrupted (Ctrl-C) at t = {t_s:.9g} s")
@@ -659,28 +629,27 @@ def test_ctrl_c_while_the_plant_starts_or_closes_ends_the_run_interrupted_with_i
 
 
 def test_a_process_that_ignores_ctrl_c_keeps_ignoring_it_and_a_thread_runs_without_a_handler():
-    import signal as signals
     import threading
 
     class Watching(Drift):
         def do_step(self, t_s, step_s):
-            self.handlers = getattr(self, "handlers", set()) | {signals.getsignal(signals.SIGINT)}
+            self.handlers = getattr(self, "handlers", set()) | {signal.getsignal(signal.SIGINT)}
             super().do_step(t_s, step_s)
 
-    previous = signals.signal(signals.SIGINT, signals.SIG_IGN)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         plant = Watching()
         assert Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run().error is None
-        assert plant.handlers == {signals.SIG_IGN}
+        assert plant.handlers == {signal.SIG_IGN}
     finally:
-        signals.signal(signals.SIGINT, previous)
+        signal.signal(signal.SIGINT, previous)
     plant, outcomes = Watching(), []
     worker = threading.Thread(target=lambda: outcomes.append(
         Master(plant, H, STOP, Echo(H, NominalPlant.canonical()), Arc(), start_time_s=T0).run()))
     worker.start()
     worker.join()
     assert outcomes[0].error is None and outcomes[0].steps == 23
-    assert plant.handlers == {signals.getsignal(signals.SIGINT)}  # the main thread's, untouched
+    assert plant.handlers == {signal.getsignal(signal.SIGINT)}  # the main thread's, untouched
 
 
 def test_the_record_comes_in_chunks_of_chunk_steps_rows_4096_unless_given():
@@ -717,7 +686,6 @@ def test_the_edges_of_steps_in_and_block_rows_and_the_loop_before_a_run():
 def test_ctrl_c_during_a_compiled_chunk_stops_at_once_only_where_the_loop_can_be_interrupted(interruptible):
     """A native loop stepping in process cannot be interrupted: the chunk (rows 4-7) is finished, then the run
     stops. A loop that waits for a child (an isolated plant) can: the run stops at the row it was in (6)."""
-    import signal as signals
 
     class Loop:
         def __init__(self, plant, layout):
@@ -739,16 +707,11 @@ def test_ctrl_c_during_a_compiled_chunk_stops_at_once_only_where_the_loop_can_be
         def compiled_loop(self, layout, controller_form, progress=None):
             return Loop(self, layout)
 
-    previous = signals.signal(signals.SIGINT, signals.default_int_handler)
-    try:
+    with ctrl_c_as_in_a_shell():
         plant, keep = Native(), Keep()
         master = Master(plant, H, STOP, observers=[keep], start_time_s=T0, chunk_steps=4,
                         initial_inputs={"u_x": 1.0})
         outcome = master.run()
-    except KeyboardInterrupt:
-        pytest.fail("Ctrl-C escaped the run: its rows are lost")
-    finally:
-        signals.signal(signals.SIGINT, previous)
     assert master.loop == "compiled" and str(outcome.error).startswith("interrupted (Ctrl-C)")
     rows = 7 if interruptible else 8
     assert len(keep.col("time")) == rows and len(plant.steps) == rows - 1 + (not interruptible)

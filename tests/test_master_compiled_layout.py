@@ -20,6 +20,7 @@ from cosim.controllers.loading import make_controller
 from cosim.fmi import FmuArchive, FmuSlave
 from cosim.master.algorithm import Master
 from cosim.trajectories import from_spec
+from fakes import Keep
 
 FMU = Path(__file__).resolve().parents[1] / "fmus" / "xytable.fmu"
 INPUTS = ["d_x", "d_y", "u_x", "u_y"]
@@ -27,20 +28,6 @@ H_S, STEPS = 1e-3, 40
 COMMAND = {"u_x": 0.8, "u_y": -0.5}
 
 pytestmark = pytest.mark.skipif(native.library() is None, reason="no C compiler for the native helpers")
-
-
-class Keep:
-    def start(self, columns, total_steps):
-        self.columns, self.parts = list(columns), []
-
-    def chunk(self, rows):
-        self.parts.append(rows.copy())
-
-    def finish(self, outcome):
-        self.outcome = outcome
-
-    def record(self) -> np.ndarray:
-        return np.vstack(self.parts)
 
 
 def by_hand(outputs: list[str]) -> np.ndarray:
@@ -74,7 +61,7 @@ def test_an_open_loop_without_the_measured_position_steps_compiled_as_by_hand(ou
     assert keep.columns == ["time", *INPUTS, *outputs]
     expected = by_hand(outputs)
     assert np.ptp(expected[:, -2:], axis=0).min() > 0  # the outputs moved
-    np.testing.assert_array_equal(keep.record(), expected)
+    np.testing.assert_array_equal(keep.rows, expected)
 
 
 def closed_loop(outputs: list[str], controller: str, params: dict) -> tuple[str, np.ndarray, list[str]]:
@@ -85,7 +72,7 @@ def closed_loop(outputs: list[str], controller: str, params: dict) -> tuple[str,
         master = Master(slave, H_S, STEPS * H_S, controller=law, trajectory=from_spec("circle"), observers=[keep])
         outcome = master.run({})
     assert outcome.error is None
-    return master.loop, keep.record(), keep.columns
+    return master.loop, keep.rows, keep.columns
 
 
 @pytest.mark.parametrize("controller, params", [("p", {}), ("ccc_dob", {"dob_sensor": "auto"})])

@@ -8,24 +8,13 @@ import numpy as np
 
 from cosim.controllers.loading import make_controller
 from cosim.fmi import FmuArchive, FmuSlave
-from cosim.master.algorithm import Master, Observer
+from cosim.master.algorithm import Master
 from cosim.control.nominal import NominalPlant
 from cosim.master.scenarios import get_scenario
 from cosim.trajectories import canonical_circle
+from fakes import Keep
 
 FMU = Path(__file__).resolve().parents[1] / "fmus" / "xytable.fmu"
-
-
-class Keep(Observer):
-    def start(self, columns, total_steps):
-        self.parts = []
-
-    def chunk(self, rows):
-        self.parts.append(rows.copy())
-
-    @property
-    def rows(self):
-        return np.vstack(self.parts)
 
 
 def run_once(plant, params):

@@ -10,30 +10,10 @@ import pytest
 
 from cosim.errors import ConfigError, FmuDiscard, NonFiniteOutput, SimulationError
 from cosim.master.manipulators import ParameterChanges, StepSchedule, ValueChange
-from cosim.master.algorithm import Master, Observer, steps_in
+from cosim.master.algorithm import Master, steps_in
 from cosim.control.nominal import NominalPlant
 from cosim.results.recorders import CsvRecorder
-from fakes import DoubleIntegratorPlant, PdController, PointTrajectory
-
-
-class Keep(Observer):
-    """Collects every chunk (copied) and the outcome."""
-
-    def start(self, columns, total_steps):
-        self.columns, self.parts, self.total = list(columns), [], total_steps
-
-    def chunk(self, rows):
-        self.parts.append(rows.copy())
-
-    def finish(self, outcome):
-        self.outcome = outcome
-
-    @property
-    def rows(self):
-        return np.vstack(self.parts) if self.parts else np.zeros((0, len(self.columns)))
-
-    def col(self, name):
-        return self.rows[:, self.columns.index(name)]
+from fakes import DoubleIntegratorPlant, Keep, PdController, PointTrajectory
 
 
 def test_open_loop_constant_input_matches_closed_form():
