@@ -92,10 +92,11 @@ def _ignore_for_copy(top: Path):
     """shutil.copytree's ignore: caches and mutmut's folder everywhere; run outputs (``results``, ``site``) only at
     the top of the checkout, never a package of that name (``src/cosim/results``)."""
     everywhere = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".git")
+    top = top.resolve()
 
     def ignore(directory: str, names: list[str]) -> set[str]:
         skipped = set(everywhere(directory, names))
-        if Path(directory).resolve() == top.resolve():
+        if Path(directory).resolve() == top:
             skipped |= {name for name in names if name in ("results", "site")}
         return skipped
 
@@ -302,7 +303,9 @@ def _c_verdict(root: Path, module: str, tests: list[str], timeout_s: float) -> s
                                 "sys.exit(native.library() is None)"], cwd=repo, env=env, capture_output=True)
         if built.returncode != 0:
             return "killed"
-    if module.startswith("fmus/"):  # the framework is built into the bundled model
+    # the framework is built into the bundled (FMI 2.0 CS) model; its ME and FMI 3.0 entry points are not, and the
+    # tests that exercise them build their own FMUs from the sources
+    if module.startswith("fmus/") and Path(module).parent.name not in ("me", "fmi3"):
         model = repo / ("fmus/xytable" if module.startswith("fmus/framework/") else Path(module).parent)
         built = subprocess.run([sys.executable, "-m", "cosim.cli", "build-fmu", str(model), "--out",
                                 str(repo / "fmus" / f"{model.name}.fmu")], cwd=repo, env=env, capture_output=True)
